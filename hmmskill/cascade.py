@@ -1,0 +1,371 @@
+"""Cascade neural networks with variable activation functions (paper 000, section 3.1).
+
+The network starts with no hidden units (a linear map from inputs to outputs) and grows
+one hidden unit at a time. Each new unit sees every input and the output of every
+earlier unit, and its activation function is chosen from a pool: for each activation in
+the pool a batch of candidate units is trained, and the candidate that would remove the
+most residual error joins the network. After each addition the output weights are
+re-solved, so the network is always the best linear read-out of its units.
+
+Training method (the authors used node-decoupled extended Kalman filtering; this module
+uses a simpler sound alternative):
+
+- candidates maximise the fraction of residual variance they would explain with their
+  own least-squares output weights, ``S = |E^T z_c|^2 / (|z_c|^2 |E|^2)`` (E the centred
+  residual, z_c the centred unit output), by full-batch Adam gradient ascent; all
+  candidates train together as the columns of one weight matrix;
+- output weights are solved in closed form by ridge regression on
+  ``[inputs, hidden outputs, 1]`` (the bias is not penalised).
+
+Inputs and outputs are standardised inside ``fit``; the scaling is folded into the
+weights for ``predict_one``, the per-step fast path of a closed-loop simulation.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from operator import mul
+
+import numpy as np
+from scipy import special
+
+__all__ = ["ACTIVATIONS", "CascadeNetwork", "CascadeUnit"]
+
+
+def _sigmoid_scalar(a: float) -> float:
+    # Branch on the sign so that math.exp never overflows.
+    if a >= 0.0:
+        return 1.0 / (1.0 + math.exp(-a))
+    e = math.exp(a)
+    return e / (1.0 + e)
+
+
+def _gaussian_scalar(a: float) -> float:
+    return math.exp(-a * a)
+
+
+def _bessel_scalar(a: float) -> float:
+    return float(special.j0(a))
+
+
+def _sigmoid_pair(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    f = special.expit(a)
+    return f, f * (1 - f)
+
+
+def _tanh_pair(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    f = np.tanh(a)
+    return f, 1 - f * f
+
+
+def _gaussian_pair(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    f = np.exp(-a * a)
+    return f, -2 * a * f
+
+
+@dataclass(frozen=True)
+class _Activation:
+    """An activation on arrays, its value-and-derivative pair, and a scalar version.
+
+    ``pair`` serves candidate training (reusing ``f`` for ``f'`` where it can);
+    ``scalar`` works on Python floats for predict_one.
+    """
+
+    f: Callable[[np.ndarray], np.ndarray]
+    pair: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
+    scalar: Callable[[float], float]
+
+
+ACTIVATIONS: dict[str, _Activation] = {
+    "sigmoid": _Activation(special.expit, _sigmoid_pair, _sigmoid_scalar),
+    "tanh": _Activation(np.tanh, _tanh_pair, math.tanh),
+    "gaussian": _Activation(lambda a: np.exp(-a * a), _gaussian_pair, _gaussian_scalar),
+    "sine": _Activation(np.sin, lambda a: (np.sin(a), np.cos(a)), math.sin),
+    "cosine": _Activation(np.cos, lambda a: (np.cos(a), -np.sin(a)), math.cos),
+    # Nechyba and Xu's pool also held Bessel functions; j0' = -j1.
+    "bessel": _Activation(special.j0, lambda a: (special.j0(a), -special.j1(a)),
+                          _bessel_scalar),
+}
+"""Activation functions a hidden unit may take, by name."""
+
+
+@dataclass(frozen=True, eq=False)
+class CascadeUnit:
+    """One hidden unit: ``h = f(input_weights . x_s + hidden_weights . h_prev + bias)``.
+
+    ``x_s`` is the standardised input (``(x - x_mean_) / x_scale_``) and ``h_prev`` the
+    outputs of all earlier units, so ``hidden_weights`` has one entry per earlier unit.
+    """
+
+    activation: str
+    input_weights: np.ndarray
+    hidden_weights: np.ndarray
+    bias: float
+
+
+def _check_matrix(name: str, value, n_columns: int | None = None) -> np.ndarray:
+    """Return ``value`` as a finite 2-D float array, or raise naming ``name``."""
+    array = np.asarray(value, dtype=float)
+    if array.ndim != 2:
+        raise ValueError(f"{name} must be 2-D (n_samples, n_features), got shape {array.shape}")
+    if n_columns is not None and array.shape[1] != n_columns:
+        raise ValueError(f"{name} must have {n_columns} columns, got {array.shape[1]}")
+    if not np.isfinite(array).all():
+        raise ValueError(f"{name} contains NaN or infinite values")
+    return array
+
+
+def _ridge(features: np.ndarray, targets: np.ndarray, ridge: float) -> np.ndarray:
+    """Least squares for ``[features, 1] @ W = targets`` with ``ridge * n`` on non-bias rows."""
+    design = np.hstack([features, np.ones((len(features), 1))])
+    if ridge == 0:
+        return np.linalg.lstsq(design, targets, rcond=None)[0]
+    gram = design.T @ design
+    penalty = np.full(design.shape[1], ridge * len(features))
+    penalty[-1] = 0.0
+    gram[np.diag_indices_from(gram)] += penalty
+    return np.linalg.solve(gram, design.T @ targets)
+
+
+def _explained_fraction(
+    z: np.ndarray, residual: np.ndarray, residual_ss: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Fraction of the residual sum of squares each candidate would remove.
+
+    ``z`` holds one candidate's outputs per row (n_candidates, n_samples); ``residual``
+    (n_samples, n_outputs) must be centred. Returns the scores and the pieces their
+    gradient needs: the centred ``z``, ``z_c @ residual`` and ``|z_c|^2`` per row.
+    """
+    z_c = z - z.mean(axis=1, keepdims=True)
+    p = z_c @ residual
+    # A small floor keeps constant (saturated) candidates from dividing by zero.
+    q = np.einsum("ij,ij->i", z_c, z_c) + 1e-9 * z.shape[1]
+    p2 = np.einsum("ij,ij->i", p, p)
+    return p2 / (q * residual_ss), z_c, p, q
+
+
+@dataclass(eq=False)
+class CascadeNetwork:
+    """Cascade network that grows ``n_hidden`` units with activations chosen per unit.
+
+    Settings (stored unchanged, validated on construction):
+
+    - ``n_hidden``: hidden units to add (paper 000: 30 for Stan, 32 for Oliver).
+    - ``activations``: names from :data:`ACTIVATIONS` forming the candidate pool.
+    - ``n_candidates``: candidates trained per activation for each new unit.
+    - ``candidate_epochs``: full-batch Adam steps per candidate batch.
+    - ``learning_rate``: Adam step size for candidate weights.
+    - ``init_scale``: standard deviation of a candidate's net input at initialisation.
+    - ``ridge``: ridge penalty per sample on the output weights (standardised units).
+    - ``random_state``: seed or ``numpy.random.Generator``; same seed, same network.
+
+    Learned attributes (set by :meth:`fit`): ``units_`` (list of :class:`CascadeUnit`),
+    ``activations_`` (activation name per unit), ``output_weights_``
+    (``(n_features_in_ + n_units, n_outputs_)``, on standardised inputs and unit
+    outputs, giving standardised outputs), ``output_bias_``, ``history_`` (training RMS
+    in standardised output units after 0, 1, ..., n_hidden units), ``x_mean_``,
+    ``x_scale_``, ``y_mean_``, ``y_scale_``, ``n_features_in_``, ``n_outputs_``.
+    """
+
+    n_hidden: int = 30
+    activations: tuple[str, ...] = ("sigmoid", "gaussian", "sine", "tanh")
+    n_candidates: int = 8
+    candidate_epochs: int = 100
+    learning_rate: float = 0.05
+    init_scale: float = 1.0
+    ridge: float = 1e-6
+    random_state: int | np.random.Generator | None = None
+
+    min_samples = 2
+
+    def __post_init__(self):
+        self.activations = tuple(self.activations)
+        if isinstance(self.n_hidden, bool) or not isinstance(self.n_hidden, int | np.integer) \
+                or self.n_hidden < 0:
+            raise ValueError(f"n_hidden must be an integer >= 0, got {self.n_hidden!r}")
+        if not self.activations:
+            raise ValueError("activations must name at least one activation, got ()")
+        unknown = [name for name in self.activations if name not in ACTIVATIONS]
+        if unknown:
+            raise ValueError(
+                f"activations has unknown names {unknown}; choose from {sorted(ACTIVATIONS)}"
+            )
+        if len(set(self.activations)) != len(self.activations):
+            raise ValueError(f"activations has duplicates: {self.activations}")
+        for name in ("n_candidates", "candidate_epochs"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
+                raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+        for name in ("learning_rate", "init_scale"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+        if not (np.isfinite(self.ridge) and self.ridge >= 0):
+            raise ValueError(f"ridge must be a finite number >= 0, got {self.ridge!r}")
+
+    # ------------------------------------------------------------------ fitting
+
+    def fit(self, X, Y) -> CascadeNetwork:
+        """Grow the network on inputs ``X`` (n, d) and targets ``Y`` (n, m) or (n,)."""
+        X = _check_matrix("X", X)
+        Y = np.asarray(Y, dtype=float)
+        y_was_1d = Y.ndim == 1
+        Y = _check_matrix("Y", Y[:, None] if y_was_1d else Y)
+        if len(X) != len(Y):
+            raise ValueError(f"X and Y must have the same rows, got {len(X)} and {len(Y)}")
+        if len(X) < self.min_samples:
+            raise ValueError(f"X must have at least {self.min_samples} rows, got {len(X)}")
+        rng = np.random.default_rng(self.random_state)
+        self._y_was_1d = y_was_1d
+
+        self.n_features_in_, self.n_outputs_ = X.shape[1], Y.shape[1]
+        self.x_mean_, self.x_scale_ = _standardisation(X)
+        self.y_mean_, self.y_scale_ = _standardisation(Y)
+        xs = (X - self.x_mean_) / self.x_scale_
+        ys = (Y - self.y_mean_) / self.y_scale_
+
+        features = xs
+        self.units_: list[CascadeUnit] = []
+        weights = _ridge(features, ys, self.ridge)
+        residual = ys - np.hstack([features, np.ones((len(xs), 1))]) @ weights
+        self.history_ = [_rms(residual)]
+        for _ in range(self.n_hidden):
+            unit, h = self._best_candidate(features, residual, rng)
+            self.units_.append(unit)
+            features = np.hstack([features, h[:, None]])
+            weights = _ridge(features, ys, self.ridge)
+            residual = ys - np.hstack([features, np.ones((len(xs), 1))]) @ weights
+            self.history_.append(_rms(residual))
+
+        self.output_weights_, self.output_bias_ = weights[:-1], weights[-1]
+        self.activations_ = tuple(unit.activation for unit in self.units_)
+        self._compile_fast_path()
+        return self
+
+    def _best_candidate(
+        self, features: np.ndarray, residual: np.ndarray, rng: np.random.Generator
+    ) -> tuple[CascadeUnit, np.ndarray]:
+        """Train the candidate pool on ``residual``; return the best unit and its output."""
+        n, d = features.shape
+        design = np.hstack([features, np.ones((n, 1))])
+        residual = residual - residual.mean(axis=0)
+        k = self.n_candidates
+        n_total = k * len(self.activations)
+        # Net input starts with std about init_scale: the feature columns have
+        # unit-order scale, so spread the weight variance over the fan-in. One
+        # candidate per row, so each activation's group is a contiguous block.
+        w = rng.normal(size=(n_total, d + 1))
+        w[:, :-1] *= self.init_scale / math.sqrt(max(d, 1))
+        w[:, -1] *= self.init_scale
+        groups = [(ACTIVATIONS[name], slice(i * k, (i + 1) * k))
+                  for i, name in enumerate(self.activations)]
+
+        # Candidate training runs in float32 (about twice as fast, and much faster
+        # for sin/cos); the final choice and the unit's output are float64.
+        design32 = design.astype(np.float32)
+        design32_t = np.ascontiguousarray(design32.T)
+        residual32 = residual.astype(np.float32)
+        residual32_t = np.ascontiguousarray(residual32.T)
+        residual_ss = float(np.sum(residual**2)) + 1e-300
+        z = np.empty((n_total, n), dtype=np.float32)
+        dz_da = np.empty((n_total, n), dtype=np.float32)
+        m1 = np.zeros_like(w)
+        m2 = np.zeros_like(w)
+        beta1, beta2 = 0.9, 0.999
+        for step in range(1, self.candidate_epochs + 1):
+            a = w.astype(np.float32) @ design32_t
+            for act, rows in groups:
+                z[rows], dz_da[rows] = act.pair(a[rows])
+            score, z_c, p, q = _explained_fraction(z, residual32, residual_ss)
+            # d score / d z for score = |z_c @ E|^2 / (|z_c|^2 |E|^2); it is already
+            # centred, so no projection for the mean subtraction is needed.
+            grad_z = (p / q[:, None]) @ residual32_t - z_c * (score * residual_ss / q)[:, None]
+            grad = (2.0 / residual_ss) * ((grad_z * dz_da) @ design32).astype(float)
+            m1 = beta1 * m1 + (1 - beta1) * grad
+            m2 = beta2 * m2 + (1 - beta2) * grad**2
+            m1_hat = m1 / (1 - beta1**step)
+            m2_hat = m2 / (1 - beta2**step)
+            w += self.learning_rate * m1_hat / (np.sqrt(m2_hat) + 1e-8)
+
+        a = w @ design.T
+        z = np.empty((n_total, n))
+        for act, rows in groups:
+            z[rows] = act.f(a[rows])
+        score = _explained_fraction(z, residual, residual_ss)[0]
+        best = int(np.argmax(score))
+        unit = CascadeUnit(
+            activation=self.activations[best // k],
+            input_weights=w[best, : self.n_features_in_].copy(),
+            hidden_weights=w[best, self.n_features_in_: d].copy(),
+            bias=float(w[best, -1]),
+        )
+        return unit, z[best].copy()
+
+    # --------------------------------------------------------------- prediction
+
+    def predict(self, X) -> np.ndarray:
+        """Outputs for inputs ``X`` (n, d): shape (n, m), or (n,) if fit had a 1-D ``Y``."""
+        self._check_fitted()
+        X = _check_matrix("X", X, self.n_features_in_)
+        features = (X - self.x_mean_) / self.x_scale_
+        for unit in self.units_:
+            n_in = self.n_features_in_
+            a = features[:, :n_in] @ unit.input_weights \
+                + features[:, n_in:] @ unit.hidden_weights + unit.bias
+            features = np.hstack([features, ACTIVATIONS[unit.activation].f(a)[:, None]])
+        Y = (features @ self.output_weights_ + self.output_bias_) * self.y_scale_ + self.y_mean_
+        return Y[:, 0] if self._y_was_1d else Y
+
+    def predict_one(self, x) -> np.ndarray:
+        """Outputs for one input vector ``x`` (d,): the cheap per-step path.
+
+        Checks only the shape; a non-finite ``x`` gives non-finite outputs.
+        """
+        if not hasattr(self, "_fast_units"):
+            self._check_fitted()
+        x = np.asarray(x, dtype=float)
+        if x.shape != (self._n_in_fast,):
+            raise ValueError(f"x must have shape ({self._n_in_fast},), got {x.shape}")
+        # One matrix-vector product gives every unit's input part and the outputs'
+        # input part; the cascade itself is a short loop over Python floats.
+        base = (self._fast_x @ x + self._fast_bias).tolist()
+        n_units = len(self._fast_units)
+        h: list[float] = []
+        for j, (f, w_h) in enumerate(self._fast_units):
+            h.append(f(base[j] + sum(map(mul, w_h, h))))
+        y = [base[n_units + i] + sum(map(mul, w_o, h)) for i, w_o in enumerate(self._fast_out)]
+        return np.array(y[0] if self._y_was_1d else y)
+
+    def _compile_fast_path(self) -> None:
+        """Fold the scalings into the weights so predict_one works on raw x and y."""
+        n_in = self.n_features_in_
+        w_in = np.array([u.input_weights for u in self.units_]).reshape(-1, n_in)
+        b_in = np.array([u.bias for u in self.units_])
+        out_x = self.output_weights_[:n_in].T * self.y_scale_[:, None]  # (m, d)
+        out_h = self.output_weights_[n_in:].T * self.y_scale_[:, None]  # (m, units)
+        b_out = self.output_bias_ * self.y_scale_ + self.y_mean_
+        stacked = np.vstack([w_in, out_x]) / self.x_scale_
+        self._fast_x = stacked
+        self._fast_bias = np.concatenate([b_in, b_out]) - stacked @ self.x_mean_
+        self._fast_units = [(ACTIVATIONS[u.activation].scalar, u.hidden_weights.tolist())
+                            for u in self.units_]
+        self._fast_out = out_h.tolist()
+        self._n_in_fast = n_in
+
+    def _check_fitted(self) -> None:
+        if not hasattr(self, "units_"):
+            raise RuntimeError("CascadeNetwork is not fitted: call fit(X, Y) first")
+
+
+def _standardisation(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Column means and scales; constant columns get scale 1 so they stay finite."""
+    mean = values.mean(axis=0)
+    scale = values.std(axis=0)
+    scale[scale < 1e-12 * np.maximum(1.0, np.abs(mean))] = 1.0
+    return mean, scale
+
+
+def _rms(residual: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(residual**2)))

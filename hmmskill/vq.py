@@ -1,0 +1,184 @@
+"""Linde-Buzo-Gray vector quantizer: grow a codebook by splitting, refine with Lloyd.
+
+The codebook of paper 000 (Figure 3, "iteratively generates codebooks of size 2^m")
+and of paper 001 (section 5.1, "the VQ codebook was produced by LBG algorithm", 256
+vectors). Distortion is the mean squared Euclidean distance to the nearest codeword.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.cluster.vq import vq
+
+
+def nearest(X: np.ndarray, codebook: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Index of the nearest codeword for each row of X, and the squared distance.
+
+    scipy.cluster.vq.vq rather than cKDTree: measured at 256 codewords x 16 dims x
+    35,000 vectors, vq takes 47 ms and a single-threaded cKDTree build + query 64 ms
+    (a KD-tree gains little in 16 dimensions). Ties go to the lowest index.
+    """
+    codes, dist = vq(X, codebook, check_finite=False)
+    return codes.astype(np.intp), dist**2
+
+
+def stage_sizes(n_levels: int) -> list[int]:
+    """Codebook sizes after each stage: 1, 2, 4, ..., 2^m, then n_levels if not a power of 2."""
+    sizes = [1]
+    while 2 * sizes[-1] <= n_levels:
+        sizes.append(2 * sizes[-1])
+    if sizes[-1] != n_levels:
+        sizes.append(n_levels)
+    return sizes
+
+
+@dataclass
+class LBG:
+    """LBG codebook of `n_levels` codewords (scikit-learn conventions).
+
+    Stage s doubles the codebook (the last stage, for a level count that is not a
+    power of two, splits only the cells with the largest total distortion). A split
+    keeps the codeword c and adds c + delta, delta a Gaussian direction scaled by
+    `split_eps` times the cell's RMS distortion per dimension; keeping c means no
+    vector gets farther from its nearest codeword, so the distortion never rises
+    from one stage to the next. Each stage then runs Lloyd iterations (assign with
+    `nearest`, move each codeword to its cell's centroid) until the relative drop
+    (D_prev - D) / D is at most `tol`, or `max_iter` iterations. A cell left empty
+    is re-seeded at the vector farthest from its centroid in the cell with the
+    largest total distortion; a stage does not end while a cell is empty.
+
+    Fewer distinct vectors than `n_levels` cannot give `n_levels` non-empty cells:
+    `fit` raises ValueError before any work.
+
+    Learned: `codebook_` (n_levels, d); `distortion_` (final); `distortion_history_`
+    (final distortion of each stage); `lloyd_history_` (per stage, the distortion
+    after each assignment, first entry = right after the split); `stage_sizes_`;
+    `counts_` (vectors per cell); `n_iter_` (Lloyd iterations in all).
+    An int `random_state` gives the same codebook on every fit; a Generator is
+    consumed, so a second fit differs.
+    """
+
+    n_levels: int = 256
+    tol: float = 1e-3
+    max_iter: int = 100
+    split_eps: float = 1e-2
+    random_state: int | np.random.Generator | None = None
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.n_levels, (int, np.integer)) or self.n_levels < 1:
+            raise ValueError(f"n_levels must be a positive integer, got {self.n_levels!r}")
+        if not self.tol >= 0:
+            raise ValueError(f"tol must be >= 0, got {self.tol!r}")
+        if not isinstance(self.max_iter, (int, np.integer)) or self.max_iter < 1:
+            raise ValueError(f"max_iter must be a positive integer, got {self.max_iter!r}")
+        if not self.split_eps > 0:
+            raise ValueError(f"split_eps must be > 0, got {self.split_eps!r}")
+
+    def fit(self, X: np.ndarray) -> "LBG":
+        """Grow and refine the codebook on the rows of X, shape (n, d)."""
+        X = _check_vectors(X, "X")
+        n_distinct = len(np.unique(X, axis=0))
+        if n_distinct < self.n_levels:
+            raise ValueError(
+                f"X has {n_distinct} distinct vectors, fewer than n_levels={self.n_levels}: "
+                "no codebook of that size has every cell non-empty"
+            )
+        rng = np.random.default_rng(self.random_state)
+        self.codebook_ = X.mean(axis=0, keepdims=True)
+        self.stage_sizes_ = stage_sizes(self.n_levels)
+        self.distortion_history_, self.lloyd_history_ = [], []
+        self.n_iter_ = 0
+        codes, sq = nearest(X, self.codebook_)
+        for size in self.stage_sizes_:
+            if size > len(self.codebook_):
+                self.codebook_ = _split(X, self.codebook_, codes, sq, size, self.split_eps, rng)
+                codes, sq = nearest(X, self.codebook_)
+            codes, sq, history = self._lloyd(X, codes, sq)
+            self.lloyd_history_.append(np.array(history))
+            self.distortion_history_.append(history[-1])
+        self.distortion_ = self.distortion_history_[-1]
+        self.counts_ = np.bincount(codes, minlength=self.n_levels)
+        if not self.counts_.all():
+            warnings.warn(
+                f"LBG ended with {np.sum(self.counts_ == 0)} empty cells after max_iter="
+                f"{self.max_iter} Lloyd iterations in the last stage; raise max_iter",
+                RuntimeWarning, stacklevel=2,
+            )
+        return self
+
+    def _lloyd(self, X, codes, sq):
+        """Lloyd iterations from the assignment (codes, sq) of the current codebook."""
+        history = [float(sq.mean())]
+        for _ in range(self.max_iter):
+            self.codebook_ = _centroids(X, codes, self.codebook_)
+            codes, sq = nearest(X, self.codebook_)
+            history.append(float(sq.mean()))
+            self.n_iter_ += 1
+            full = np.bincount(codes, minlength=len(self.codebook_)).all()
+            previous, current = history[-2], history[-1]
+            if full and (current == 0 or previous - current <= self.tol * current):
+                break
+        return codes, sq, history
+
+    def encode(self, X: np.ndarray) -> np.ndarray:
+        """Index of the nearest codeword for each row of X, shape (n,)."""
+        if not hasattr(self, "codebook_"):
+            raise RuntimeError("LBG is not fitted: call fit(X) first")
+        X = _check_vectors(X, "X")
+        if X.shape[1] != self.codebook_.shape[1]:
+            raise ValueError(
+                f"X has {X.shape[1]} columns, the codebook {self.codebook_.shape[1]}"
+            )
+        return nearest(X, self.codebook_)[0]
+
+
+def _check_vectors(X, name: str) -> np.ndarray:
+    X = np.asarray(X, dtype=float)
+    if X.ndim != 2 or X.shape[0] == 0:
+        raise ValueError(f"{name} must be a non-empty (n, d) array, got shape {X.shape}")
+    bad = np.argwhere(~np.isfinite(X))
+    if len(bad):
+        raise ValueError(f"{name} has a non-finite value at row {bad[0][0]}, column {bad[0][1]}")
+    return np.ascontiguousarray(X)
+
+
+def _cell_distortion(codes, sq, n_cells):
+    return np.bincount(codes, weights=sq, minlength=n_cells)
+
+
+def _split(X, codebook, codes, sq, size, split_eps, rng):
+    """Add `size - len(codebook)` codewords by splitting the most distorted cells."""
+    n_cells, d = codebook.shape
+    total = _cell_distortion(codes, sq, n_cells)
+    count = np.bincount(codes, minlength=n_cells)
+    cells = np.argsort(-total, kind="stable")[: size - n_cells]
+    rms = np.sqrt(total[cells] / np.maximum(count[cells], 1) / d)
+    delta = split_eps * rms[:, None] * rng.standard_normal((len(cells), d))
+    return np.vstack([codebook, codebook[cells] + delta])
+
+
+def _centroids(X, codes, codebook):
+    """Centroid of each cell; an empty cell is re-seeded inside the most distorted one."""
+    n_cells, d = codebook.shape
+    count = np.bincount(codes, minlength=n_cells)
+    sums = np.stack([np.bincount(codes, weights=X[:, j], minlength=n_cells) for j in range(d)], 1)
+    filled = count > 0
+    new = codebook.copy()
+    new[filled] = sums[filled] / count[filled, None]
+    empty = np.flatnonzero(~filled)
+    if len(empty):
+        # Errors against the new centroids, so a re-seeded vector is the one the
+        # centroid update serves worst; zeroing it keeps it from being chosen twice.
+        err = ((X - new[codes]) ** 2).sum(axis=1)
+        total = _cell_distortion(codes, err, n_cells)
+        for cell in empty:
+            worst = np.argmax(total)
+            members = np.flatnonzero(codes == worst)
+            far = members[np.argmax(err[members])]
+            new[cell] = X[far]
+            total[worst] -= err[far]
+            err[far] = 0.0
+    return new

@@ -1,0 +1,26 @@
+"""Paper 000's driving simulator: a random road, a MuJoCo car, two synthetic drivers.
+
+`road` builds and queries roads, `car` is the dm_control domain (MJCF, Physics, Task,
+environment factory), `drivers` holds the synthetic Oliver and Stan, `drive` runs and
+logs drives and adapts learned models, `render` draws the driver's view.
+"""
+
+import os
+
+# These machines have no display: render offscreen unless the caller chose otherwise.
+# dm_control reads this once, when first imported.
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+from hmmskill.worlds.driving.car import (  # noqa: E402
+    CarPhysics, CarSpec, DrivingTask, TaskSpec, make_environment)
+from hmmskill.worlds.driving.drive import (  # noqa: E402
+    DriveLog, ModelDriver, drive, model_features)
+from hmmskill.worlds.driving.drivers import (  # noqa: E402
+    Driver, DriverParams, driver_preset, make_driver)
+from hmmskill.worlds.driving.road import Road, RoadSpec  # noqa: E402
+
+__all__ = [
+    "CarPhysics", "CarSpec", "DriveLog", "Driver", "DriverParams", "DrivingTask",
+    "ModelDriver", "Road", "RoadSpec", "TaskSpec", "drive", "driver_preset",
+    "make_driver", "make_environment", "model_features",
+]

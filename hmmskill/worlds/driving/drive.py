@@ -1,0 +1,177 @@
+"""Drives on a road, their logs, and the learned-model driver of paper 000, section 3.
+
+Timing convention (50 Hz): row k of a `DriveLog` holds the state observed at t[k]
+and the command (delta[k], pedal[k]) applied from t[k] to t[k+1]. The paper's model
+maps the current and previous states, the previous command and the road preview at
+step k to the command of the next step, which in this convention is
+`(delta[k], pedal[k])` given `command[k-1]`.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from hmmskill.worlds.driving.car import CarSpec, TaskSpec, make_environment
+from hmmskill.worlds.driving.road import Road
+
+STATE_NAMES = ("v_xi", "v_eta", "omega")
+
+
+@dataclass
+class DriveLog:
+    """A drive as 50 Hz arrays (length n) plus its event counts.
+
+    `preview` is (n, 15, 2): body-frame (forward, left) median points. `off_road_events`
+    counts transitions into the off-road state; `resets` counts put-backs on the road.
+    `wall_time` is the seconds the drive took to simulate, controller included.
+    """
+
+    t: np.ndarray
+    delta: np.ndarray
+    pedal: np.ndarray
+    omega: np.ndarray
+    v_xi: np.ndarray
+    v_eta: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    yaw: np.ndarray
+    s: np.ndarray
+    lateral_offset: np.ndarray
+    heading_error: np.ndarray
+    preview: np.ndarray
+    off_road: np.ndarray
+    off_road_events: int
+    resets: int
+    wall_time: float
+
+    def __len__(self) -> int:
+        return int(self.t.size)
+
+    @property
+    def states(self) -> np.ndarray:
+        """(n, 3) states {v_xi, v_eta, omega}, the paper's state vector."""
+        return np.stack([self.v_xi, self.v_eta, self.omega], axis=1)
+
+    @property
+    def commands(self) -> np.ndarray:
+        """(n, 2) applied commands {delta, P}."""
+        return np.stack([self.delta, self.pedal], axis=1)
+
+
+def drive(road: Road, controller, n_steps: int, seed, car: CarSpec = CarSpec(),
+          task: TaskSpec = TaskSpec()) -> DriveLog:
+    """Drive `road` for `n_steps` control steps (fewer if the road ends first).
+
+    `controller` has `reset(rng)` and `__call__(observation) -> (delta, pedal)`. One
+    seed fixes everything random: the start state and the controller's generator.
+    """
+    if int(n_steps) != n_steps or n_steps < 1:
+        raise ValueError(f"n_steps must be an integer >= 1, got {n_steps!r}")
+    task_seed, controller_seed = np.random.SeedSequence(seed).generate_state(2)
+    env = make_environment(road, car, task, seed=int(task_seed))
+    controller.reset(np.random.default_rng(controller_seed))
+    start = time.perf_counter()
+    timestep = env.reset()
+    n_preview = task.preview_points
+    cols = {name: np.empty(n_steps) for name in (
+        "delta", "pedal", "omega", "v_xi", "v_eta", "x", "y", "yaw", "s",
+        "lateral_offset", "heading_error")}
+    preview = np.empty((n_steps, n_preview, 2))
+    off_road = np.empty(n_steps, dtype=bool)
+    n = 0
+    for k in range(n_steps):
+        obs = timestep.observation
+        cols["v_eta"][k], cols["v_xi"][k], cols["omega"][k] = obs["body_velocity"]
+        cols["x"][k], cols["y"][k], cols["yaw"][k] = obs["pose"]
+        cols["s"][k] = obs["s"]
+        cols["lateral_offset"][k] = obs["lateral_offset"]
+        cols["heading_error"][k] = obs["heading_error"]
+        preview[k] = obs["preview"]
+        off_road[k] = obs["off_road"]
+        delta, pedal = controller(obs)
+        timestep = env.step((delta, pedal))
+        cols["delta"][k], cols["pedal"][k] = env.physics.command()
+        n = k + 1
+        if timestep.last():
+            break
+    wall = time.perf_counter() - start
+    dt = car.control_timestep
+    env.physics.free()
+    trimmed = {name: col[:n] for name, col in cols.items()}
+    return DriveLog(t=dt * np.arange(n), preview=preview[:n], off_road=off_road[:n],
+                    off_road_events=env.task.off_road_events, resets=env.task.resets,
+                    wall_time=wall, **trimmed)
+
+
+def _history_size(n_prev_states: int, n_prev_commands: int) -> int:
+    if int(n_prev_states) != n_prev_states or n_prev_states < 0:
+        raise ValueError(f"n_prev_states must be an integer >= 0, got {n_prev_states!r}")
+    if int(n_prev_commands) != n_prev_commands or n_prev_commands < 1:
+        raise ValueError(f"n_prev_commands must be an integer >= 1, got {n_prev_commands!r}")
+    return max(n_prev_states, n_prev_commands)
+
+
+def model_features(log: DriveLog, n_prev_states: int, n_prev_commands: int = 1):
+    """Training pairs (X, Y) of paper 000's control-strategy model from a drive.
+
+    Row j of X, for step k = j + max(n_prev_states, n_prev_commands):
+    states {v_xi, v_eta, omega} at k, k-1, ..., k-n_prev_states; commands {delta, P}
+    at k-1, ..., k-n_prev_commands; the preview at k flattened as (x1, y1, ..., x15, y15).
+    Row j of Y is the command {delta, P} at k.
+    """
+    first = _history_size(n_prev_states, n_prev_commands)
+    n = len(log)
+    if n <= first:
+        raise ValueError(f"a drive of {n} steps is too short for a history of {first}")
+    states, commands = log.states, log.commands
+    k = np.arange(first, n)
+    parts = [states[k - lag] for lag in range(n_prev_states + 1)]
+    parts += [commands[k - lag] for lag in range(1, n_prev_commands + 1)]
+    parts.append(log.preview[k].reshape(k.size, -1))
+    return np.concatenate(parts, axis=1), commands[k]
+
+
+class ModelDriver:
+    """A controller that drives with a learned model `model.predict(X) -> (n, 2)`.
+
+    It builds, from its own observation history, exactly the feature vector that
+    `model_features` builds from a log. Until enough history exists (the first
+    steps of a drive) the oldest state and command seen stand in for missing ones;
+    before the first command, the observed command is the car's initial zero.
+    `features` keeps every vector it built, for checking.
+    """
+
+    def __init__(self, model, n_prev_states: int, n_prev_commands: int = 1,
+                 keep_features: bool = False):
+        _history_size(n_prev_states, n_prev_commands)
+        self.model = model
+        self.n_prev_states = n_prev_states
+        self.n_prev_commands = n_prev_commands
+        self.keep_features = keep_features
+        self.features: list[np.ndarray] = []
+
+    def reset(self, rng: np.random.Generator) -> None:
+        """Forget the history (the model itself is deterministic; rng is unused)."""
+        self._states: list[np.ndarray] = []
+        self._commands: list[np.ndarray] = []
+        self.features = []
+
+    def __call__(self, observation) -> tuple[float, float]:
+        v_eta, v_xi, omega = observation["body_velocity"]
+        self._states.insert(0, np.array([v_xi, v_eta, omega]))
+        # The observed command is the one applied over the previous step.
+        self._commands.insert(0, np.asarray(observation["command"], dtype=float))
+        del self._states[self.n_prev_states + 1:]
+        del self._commands[self.n_prev_commands:]
+        states = [self._states[min(i, len(self._states) - 1)]
+                  for i in range(self.n_prev_states + 1)]
+        commands = [self._commands[min(i, len(self._commands) - 1)]
+                    for i in range(self.n_prev_commands)]
+        x = np.concatenate(states + commands + [np.asarray(observation["preview"]).ravel()])
+        if self.keep_features:
+            self.features.append(x)
+        delta, pedal = np.asarray(self.model.predict(x[None, :]), dtype=float).reshape(2)
+        return float(delta), float(pedal)

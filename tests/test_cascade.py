@@ -1,0 +1,170 @@
+"""Tests for the cascade network with variable activation functions (paper 000, 3.1)."""
+
+import numpy as np
+import pytest
+
+from hmmskill.cascade import ACTIVATIONS, CascadeNetwork
+
+
+def _sin_square(n, seed):
+    """y = sin(3 x1) + x2^2 on [-1, 1]^2: smooth, nonlinear, out of a linear model's reach."""
+    rng = np.random.default_rng(seed)
+    X = rng.uniform(-1, 1, size=(n, 2))
+    return X, np.sin(3 * X[:, 0]) + X[:, 1] ** 2
+
+
+def _rms(a, b):
+    return float(np.sqrt(np.mean((np.asarray(a) - np.asarray(b)) ** 2)))
+
+
+@pytest.fixture(scope="module")
+def sin_square_net():
+    X, y = _sin_square(600, seed=0)
+    return CascadeNetwork(n_hidden=8, candidate_epochs=80, random_state=0).fit(X, y)
+
+
+def test_units_are_added_one_at_a_time_and_training_error_does_not_rise(sin_square_net):
+    net = sin_square_net
+    assert len(net.units_) == 8
+    assert len(net.history_) == len(net.units_) + 1
+    assert len(net.activations_) == len(net.units_)
+    # Each unit sees all inputs and every earlier unit.
+    for j, unit in enumerate(net.units_):
+        assert unit.input_weights.shape == (2,)
+        assert unit.hidden_weights.shape == (j,)
+        assert unit.activation in net.activations
+    assert net.output_weights_.shape == (2 + 8, 1)
+    steps = np.diff(net.history_)
+    assert np.all(steps <= 1e-9), net.history_
+    assert net.history_[-1] < 0.1 * net.history_[0]
+
+
+def test_fits_a_nonlinear_function_a_linear_model_cannot(sin_square_net):
+    X_test, y_test = _sin_square(2000, seed=1)
+    linear = CascadeNetwork(n_hidden=0).fit(*_sin_square(600, seed=0))
+    linear_rms = _rms(linear.predict(X_test), y_test)
+    cascade_rms = _rms(sin_square_net.predict(X_test), y_test)
+    assert linear_rms > 0.4
+    assert cascade_rms < 0.05
+    assert sin_square_net.predict(X_test).shape == (2000,)
+
+
+def test_two_outputs_of_different_scales():
+    rng = np.random.default_rng(3)
+    X = rng.uniform(-1, 1, size=(500, 3))
+    # Outputs scaled like steering (rad) and pedal force (N).
+    Y = np.column_stack([0.2 * np.tanh(2 * X[:, 0] * X[:, 1]), 4000 * np.cos(2 * X[:, 2])])
+    net = CascadeNetwork(n_hidden=6, candidate_epochs=80, random_state=1).fit(X, Y)
+    pred = net.predict(X)
+    assert pred.shape == (500, 2)
+    relative = np.sqrt(np.mean((pred - Y) ** 2, axis=0)) / Y.std(axis=0)
+    assert np.all(relative < 0.1), relative
+
+
+@pytest.mark.parametrize(
+    ("target", "expected"),
+    [
+        # Many periods over the input range: one sine unit fits it, no other shape can.
+        (lambda x: np.sin(6 * x), "sine"),
+        # A single bump: a Gaussian unit fits it.
+        (lambda x: np.exp(-4 * x**2), "gaussian"),
+    ],
+)
+def test_first_unit_takes_the_activation_the_target_needs(target, expected):
+    rng = np.random.default_rng(5)
+    X = rng.uniform(-2, 2, size=(400, 1))
+    net = CascadeNetwork(n_hidden=1, candidate_epochs=100, random_state=0)
+    net.fit(X, target(X[:, 0]))
+    assert net.activations_ == (expected,)
+
+
+def test_chooses_more_than_one_activation_type_on_a_mixed_problem():
+    rng = np.random.default_rng(6)
+    X = rng.uniform(-2, 2, size=(600, 2))
+    y = np.sin(5 * X[:, 0]) + np.exp(-4 * X[:, 1] ** 2)
+    net = CascadeNetwork(n_hidden=4, candidate_epochs=100, random_state=0).fit(X, y)
+    assert {"sine", "gaussian"} <= set(net.activations_)
+
+
+def test_single_activation_pool_is_respected():
+    X, y = _sin_square(200, seed=2)
+    net = CascadeNetwork(n_hidden=3, activations=("bessel",), candidate_epochs=20,
+                         random_state=0).fit(X, y)
+    assert net.activations_ == ("bessel",) * 3
+
+
+def test_same_seed_same_network_other_seed_other_network():
+    X, y = _sin_square(200, seed=4)
+
+    def fit(seed):
+        return CascadeNetwork(n_hidden=3, candidate_epochs=30, random_state=seed).fit(X, y)
+
+    a, b, c = fit(7), fit(7), fit(8)
+    assert a.history_ == b.history_
+    assert a.activations_ == b.activations_
+    np.testing.assert_array_equal(a.output_weights_, b.output_weights_)
+    np.testing.assert_array_equal(a.predict(X), b.predict(X))
+    assert not np.array_equal(a.output_weights_, c.output_weights_)
+
+
+@pytest.mark.parametrize("y_2d", [False, True])
+def test_predict_one_equals_predict_on_single_rows(y_2d):
+    rng = np.random.default_rng(9)
+    X = rng.normal(loc=3.0, scale=[1.0, 10.0, 0.1, 2.0], size=(300, 4))
+    X[:, 3] = 5.0  # a constant input column must not break the scaling
+    y = np.tanh(X[:, 0] - 3) + 0.1 * X[:, 1]
+    Y = np.column_stack([y, 100 * np.sin(X[:, 2] * 10)]) if y_2d else y
+    pool = tuple(ACTIVATIONS)  # every activation, so every scalar version is exercised
+    net = CascadeNetwork(n_hidden=len(pool) * 2, activations=pool, n_candidates=2,
+                         candidate_epochs=20, random_state=0).fit(X, Y)
+    batch = net.predict(X[:20])
+    singles = np.array([net.predict_one(x) for x in X[:20]])
+    assert singles.shape == batch.shape
+    np.testing.assert_allclose(singles, batch, rtol=1e-10, atol=1e-10)
+
+
+def test_bad_inputs_raise_clear_errors(sin_square_net):
+    X, y = _sin_square(50, seed=0)
+    net = CascadeNetwork(n_hidden=1, candidate_epochs=5)
+    bad_x = X.copy()
+    bad_x[3, 1] = np.nan
+    with pytest.raises(ValueError, match="X contains NaN"):
+        net.fit(bad_x, y)
+    with pytest.raises(ValueError, match="Y contains NaN"):
+        net.fit(X, np.where(np.arange(50) == 7, np.inf, y))
+    with pytest.raises(ValueError, match="X must be 2-D"):
+        net.fit(X[:, 0], y)
+    with pytest.raises(ValueError, match="same rows"):
+        net.fit(X, y[:-1])
+    with pytest.raises(ValueError, match="at least 2 rows"):
+        net.fit(X[:1], y[:1])
+    with pytest.raises(RuntimeError, match="not fitted"):
+        net.predict(X)
+    with pytest.raises(RuntimeError, match="not fitted"):
+        net.predict_one(X[0])
+    with pytest.raises(ValueError, match="X must have 2 columns"):
+        sin_square_net.predict(np.ones((4, 3)))
+    with pytest.raises(ValueError, match="X contains NaN"):
+        sin_square_net.predict(bad_x)
+    with pytest.raises(ValueError, match=r"x must have shape \(2,\)"):
+        sin_square_net.predict_one(np.ones(3))
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "field"),
+    [
+        ({"n_hidden": -1}, "n_hidden"),
+        ({"n_hidden": 2.5}, "n_hidden"),
+        ({"activations": ("sigmoid", "relu")}, "activations"),
+        ({"activations": ()}, "activations"),
+        ({"activations": ("sine", "sine")}, "activations"),
+        ({"n_candidates": 0}, "n_candidates"),
+        ({"candidate_epochs": 0}, "candidate_epochs"),
+        ({"learning_rate": 0.0}, "learning_rate"),
+        ({"init_scale": float("nan")}, "init_scale"),
+        ({"ridge": -1e-3}, "ridge"),
+    ],
+)
+def test_bad_settings_name_the_field(kwargs, field):
+    with pytest.raises(ValueError, match=field):
+        CascadeNetwork(**kwargs)
