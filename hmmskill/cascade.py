@@ -12,8 +12,9 @@ uses a simpler sound alternative):
 
 - candidates maximise the fraction of residual variance they would explain with their
   own least-squares output weights, ``S = |E^T z_c|^2 / (|z_c|^2 |E|^2)`` (E the centred
-  residual, z_c the centred unit output), by full-batch Adam gradient ascent; all
-  candidates train together as the columns of one weight matrix;
+  residual, z_c the centred unit output), by full-batch Adam gradient ascent in float32;
+  all candidates train together as the rows of one weight matrix, their initial
+  weight scales spread over ``init_scales``;
 - output weights are solved in closed form by ridge regression on
   ``[inputs, hidden outputs, 1]`` (the bias is not penalised).
 
@@ -32,6 +33,9 @@ import numpy as np
 from scipy import special
 
 __all__ = ["ACTIVATIONS", "CascadeNetwork", "CascadeUnit"]
+
+# Standardisation needs a spread, so fit needs at least two samples.
+_MIN_SAMPLES = 2
 
 
 def _sigmoid_scalar(a: float) -> float:
@@ -117,16 +121,23 @@ def _check_matrix(name: str, value, n_columns: int | None = None) -> np.ndarray:
     return array
 
 
-def _ridge(features: np.ndarray, targets: np.ndarray, ridge: float) -> np.ndarray:
-    """Least squares for ``[features, 1] @ W = targets`` with ``ridge * n`` on non-bias rows."""
+def _solve_outputs(
+    features: np.ndarray, targets: np.ndarray, ridge: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Ridge weights for ``[features, 1] @ W ~ targets`` (bias unpenalised), and the residual.
+
+    The penalty is ``ridge * n_samples`` so that its strength does not depend on n.
+    """
     design = np.hstack([features, np.ones((len(features), 1))])
     if ridge == 0:
-        return np.linalg.lstsq(design, targets, rcond=None)[0]
-    gram = design.T @ design
-    penalty = np.full(design.shape[1], ridge * len(features))
-    penalty[-1] = 0.0
-    gram[np.diag_indices_from(gram)] += penalty
-    return np.linalg.solve(gram, design.T @ targets)
+        weights = np.linalg.lstsq(design, targets, rcond=None)[0]
+    else:
+        gram = design.T @ design
+        penalty = np.full(design.shape[1], ridge * len(features))
+        penalty[-1] = 0.0
+        gram[np.diag_indices_from(gram)] += penalty
+        weights = np.linalg.solve(gram, design.T @ targets)
+    return weights, targets - design @ weights
 
 
 def _explained_fraction(
@@ -157,7 +168,10 @@ class CascadeNetwork:
     - ``n_candidates``: candidates trained per activation for each new unit.
     - ``candidate_epochs``: full-batch Adam steps per candidate batch.
     - ``learning_rate``: Adam step size for candidate weights.
-    - ``init_scale``: standard deviation of a candidate's net input at initialisation.
+    - ``init_scales``: (low, high) range of the standard deviation of a candidate's net
+      input at initialisation; each activation's candidates spread geometrically over
+      it, because gradient ascent only refines the frequency or width it starts near
+      (a sine started slow never finds a fast oscillation).
     - ``ridge``: ridge penalty per sample on the output weights (standardised units).
     - ``random_state``: seed or ``numpy.random.Generator``; same seed, same network.
 
@@ -174,11 +188,9 @@ class CascadeNetwork:
     n_candidates: int = 8
     candidate_epochs: int = 100
     learning_rate: float = 0.05
-    init_scale: float = 1.0
+    init_scales: tuple[float, float] = (0.25, 4.0)
     ridge: float = 1e-6
     random_state: int | np.random.Generator | None = None
-
-    min_samples = 2
 
     def __post_init__(self):
         self.activations = tuple(self.activations)
@@ -198,10 +210,14 @@ class CascadeNetwork:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
                 raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
-        for name in ("learning_rate", "init_scale"):
-            value = getattr(self, name)
-            if not (np.isfinite(value) and value > 0):
-                raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+        if not (np.isfinite(self.learning_rate) and self.learning_rate > 0):
+            raise ValueError(f"learning_rate must be a finite number > 0, "
+                             f"got {self.learning_rate!r}")
+        self.init_scales = tuple(self.init_scales)
+        if not (len(self.init_scales) == 2 and np.all(np.isfinite(self.init_scales))
+                and 0 < self.init_scales[0] <= self.init_scales[1]):
+            raise ValueError(f"init_scales must be (low, high) with 0 < low <= high, "
+                             f"got {self.init_scales!r}")
         if not (np.isfinite(self.ridge) and self.ridge >= 0):
             raise ValueError(f"ridge must be a finite number >= 0, got {self.ridge!r}")
 
@@ -215,8 +231,8 @@ class CascadeNetwork:
         Y = _check_matrix("Y", Y[:, None] if y_was_1d else Y)
         if len(X) != len(Y):
             raise ValueError(f"X and Y must have the same rows, got {len(X)} and {len(Y)}")
-        if len(X) < self.min_samples:
-            raise ValueError(f"X must have at least {self.min_samples} rows, got {len(X)}")
+        if len(X) < _MIN_SAMPLES:
+            raise ValueError(f"X must have at least {_MIN_SAMPLES} rows, got {len(X)}")
         rng = np.random.default_rng(self.random_state)
         self._y_was_1d = y_was_1d
 
@@ -228,15 +244,13 @@ class CascadeNetwork:
 
         features = xs
         self.units_: list[CascadeUnit] = []
-        weights = _ridge(features, ys, self.ridge)
-        residual = ys - np.hstack([features, np.ones((len(xs), 1))]) @ weights
+        weights, residual = _solve_outputs(features, ys, self.ridge)
         self.history_ = [_rms(residual)]
         for _ in range(self.n_hidden):
             unit, h = self._best_candidate(features, residual, rng)
             self.units_.append(unit)
             features = np.hstack([features, h[:, None]])
-            weights = _ridge(features, ys, self.ridge)
-            residual = ys - np.hstack([features, np.ones((len(xs), 1))]) @ weights
+            weights, residual = _solve_outputs(features, ys, self.ridge)
             self.history_.append(_rms(residual))
 
         self.output_weights_, self.output_bias_ = weights[:-1], weights[-1]
@@ -253,12 +267,12 @@ class CascadeNetwork:
         residual = residual - residual.mean(axis=0)
         k = self.n_candidates
         n_total = k * len(self.activations)
-        # Net input starts with std about init_scale: the feature columns have
-        # unit-order scale, so spread the weight variance over the fan-in. One
-        # candidate per row, so each activation's group is a contiguous block.
-        w = rng.normal(size=(n_total, d + 1))
-        w[:, :-1] *= self.init_scale / math.sqrt(max(d, 1))
-        w[:, -1] *= self.init_scale
+        # The feature columns have unit-order scale, so a weight variance spread over
+        # the fan-in gives a net input of about the candidate's scale. One candidate
+        # per row, so each activation's group is a contiguous block.
+        scales = np.tile(np.geomspace(*self.init_scales, num=k), len(self.activations))
+        w = rng.normal(size=(n_total, d + 1)) * scales[:, None]
+        w[:, :-1] /= math.sqrt(max(d, 1))
         groups = [(ACTIVATIONS[name], slice(i * k, (i + 1) * k))
                   for i, name in enumerate(self.activations)]
 
@@ -310,8 +324,8 @@ class CascadeNetwork:
         self._check_fitted()
         X = _check_matrix("X", X, self.n_features_in_)
         features = (X - self.x_mean_) / self.x_scale_
+        n_in = self.n_features_in_
         for unit in self.units_:
-            n_in = self.n_features_in_
             a = features[:, :n_in] @ unit.input_weights \
                 + features[:, n_in:] @ unit.hidden_weights + unit.bias
             features = np.hstack([features, ACTIVATIONS[unit.activation].f(a)[:, None]])
@@ -321,13 +335,15 @@ class CascadeNetwork:
     def predict_one(self, x) -> np.ndarray:
         """Outputs for one input vector ``x`` (d,): the cheap per-step path.
 
-        Checks only the shape; a non-finite ``x`` gives non-finite outputs.
+        Returns shape (m,), or () if fit had a 1-D ``Y``; equals ``predict`` on the
+        row to rounding. Checks only the shape: a non-finite ``x`` gives non-finite
+        outputs.
         """
         if not hasattr(self, "_fast_units"):
             self._check_fitted()
         x = np.asarray(x, dtype=float)
-        if x.shape != (self._n_in_fast,):
-            raise ValueError(f"x must have shape ({self._n_in_fast},), got {x.shape}")
+        if x.shape != (self.n_features_in_,):
+            raise ValueError(f"x must have shape ({self.n_features_in_},), got {x.shape}")
         # One matrix-vector product gives every unit's input part and the outputs'
         # input part; the cascade itself is a short loop over Python floats.
         base = (self._fast_x @ x + self._fast_bias).tolist()
@@ -352,7 +368,6 @@ class CascadeNetwork:
         self._fast_units = [(ACTIVATIONS[u.activation].scalar, u.hidden_weights.tolist())
                             for u in self.units_]
         self._fast_out = out_h.tolist()
-        self._n_in_fast = n_in
 
     def _check_fitted(self) -> None:
         if not hasattr(self, "units_"):

@@ -64,8 +64,8 @@ def test_two_outputs_of_different_scales():
 @pytest.mark.parametrize(
     ("target", "expected"),
     [
-        # Many periods over the input range: one sine unit fits it, no other shape can.
-        (lambda x: np.sin(6 * x), "sine"),
+        # Two periods over the input range: one sine unit fits it, no other shape can.
+        (lambda x: np.sin(3 * x), "sine"),
         # A single bump: a Gaussian unit fits it.
         (lambda x: np.exp(-4 * x**2), "gaussian"),
     ],
@@ -78,12 +78,15 @@ def test_first_unit_takes_the_activation_the_target_needs(target, expected):
     assert net.activations_ == (expected,)
 
 
-def test_chooses_more_than_one_activation_type_on_a_mixed_problem():
+def test_chooses_a_different_activation_for_each_part_of_a_mixed_problem():
+    # A periodic term in x1 plus a bump in x2: the largest part of the residual is
+    # the sine, then the bump, so the first two units take one type each.
     rng = np.random.default_rng(6)
     X = rng.uniform(-2, 2, size=(600, 2))
-    y = np.sin(5 * X[:, 0]) + np.exp(-4 * X[:, 1] ** 2)
-    net = CascadeNetwork(n_hidden=4, candidate_epochs=100, random_state=0).fit(X, y)
-    assert {"sine", "gaussian"} <= set(net.activations_)
+    y = np.sin(3 * X[:, 0]) + np.exp(-4 * X[:, 1] ** 2)
+    net = CascadeNetwork(n_hidden=2, random_state=0).fit(X, y)
+    assert net.activations_ == ("sine", "gaussian")
+    assert net.history_[-1] < 0.1 * net.history_[0]
 
 
 def test_single_activation_pool_is_respected():
@@ -161,7 +164,8 @@ def test_bad_inputs_raise_clear_errors(sin_square_net):
         ({"n_candidates": 0}, "n_candidates"),
         ({"candidate_epochs": 0}, "candidate_epochs"),
         ({"learning_rate": 0.0}, "learning_rate"),
-        ({"init_scale": float("nan")}, "init_scale"),
+        ({"init_scales": (float("nan"), 1.0)}, "init_scales"),
+        ({"init_scales": (2.0, 1.0)}, "init_scales"),
         ({"ridge": -1e-3}, "ridge"),
     ],
 )

@@ -280,6 +280,7 @@ class DrivingTask(base.Task):
         self._s = 0.0
         self._offset = 0.0
         self._off_road = False
+        self._left_road = False
 
     @property
     def max_offset(self) -> float:
@@ -303,6 +304,7 @@ class DrivingTask(base.Task):
         self._s = spec.start_s
         self._off_road = False
         self._update_road_state(physics)
+        self._left_road = self._off_road
         super().initialize_episode(physics)
 
     def before_step(self, action, physics):
@@ -310,6 +312,8 @@ class DrivingTask(base.Task):
 
     def after_step(self, physics):
         self._update_road_state(physics)
+        # Reported off-road for this step even when the car is put back at once.
+        self._left_road = self._off_road
         if self._off_road and self.spec.reset_off_road:
             x, y, h = (float(v) for v in self.road.point(self._s))
             speed = min(physics.body_velocity()[0], self.spec.reset_speed)
@@ -341,11 +345,11 @@ class DrivingTask(base.Task):
         obs["s"] = np.float64(self._s)
         obs["lateral_offset"] = np.float64(self._offset)
         obs["heading_error"] = np.float64(self.road.heading_error(yaw, self._s))
-        obs["off_road"] = np.bool_(self._off_road)
+        obs["off_road"] = np.bool_(self._left_road)
         return obs
 
     def get_reward(self, physics):
-        return 0.0 if self._off_road else 1.0
+        return 0.0 if self._left_road else 1.0
 
     def get_termination(self, physics):
         return 1.0 if self._s >= self.road.length else None

@@ -4,10 +4,14 @@ Both are built from standard human-driver models and see only what a driver sees
 body-frame preview of the road median, the curvature coming up, and their own motion.
 
 - Perception: every decision uses the observation from `reaction_delay` s ago.
-- Steering, two-point preview (after Salvucci and Gray): with theta the visual angle
-  of the median point at a given distance, `delta* = 2 L / d_far * theta_far +
-  near_gain * theta_near`. The far point (pure-pursuit geometry) anticipates the
-  curve; the near point corrects lane position and heading.
+- Steering, two-point preview (after Salvucci and Gray, 2004): with theta the visual
+  angle of the median point at a given distance,
+  `delta* = 2 (L + K v^2) / d_far * theta_far + near_gain * theta_near`.
+  The far point, at `d_far = far_time * v`, with pure-pursuit geometry, anticipates
+  the curve and corrects lane position and heading; `K` is the driver's learnt sense
+  of the car's understeer (rad per m/s^2 of lateral acceleration), without which the
+  car would settle to the outside of every curve. The near point adds quick
+  compensatory correction.
 - Speed choice: the highest speed from which the driver could slow, at
   `decel_plan`, to `sqrt(a_lat_max / |curvature|)` at every curve point in view,
   capped at `cruise_speed`.
@@ -41,7 +45,8 @@ PEDAL_MODES = ("proportional", "bang_bang")
 class DriverParams:
     """Every parameter of a synthetic driver (SI units: s, m, rad, N, m/s, m/s^2).
 
-    `wheelbase` is the driver's sense of the car's size in the far-point geometry;
+    `wheelbase` and `understeer` are the driver's sense of the car in the far-point
+    geometry;
     `speed_gain` (N per m/s) is the proportional pedal's response to a speed error.
     """
 
@@ -50,12 +55,13 @@ class DriverParams:
     reaction_delay: float = 0.2
     steer_lag: float = 0.15
     pedal_lag: float = 0.4
-    far_time: float = 1.4
+    far_time: float = 1.6
     far_min: float = 15.0
     near_time: float = 0.35
     near_min: float = 6.0
-    near_gain: float = 0.14
+    near_gain: float = 0.03
     wheelbase: float = 2.8
+    understeer: float = 0.0035
     cruise_speed: float = 22.0
     a_lat_max: float = 2.5
     decel_plan: float = 1.5
@@ -81,7 +87,7 @@ class DriverParams:
         positive = ("far_time", "far_min", "near_time", "near_min", "cruise_speed",
                     "wheelbase", "a_lat_max", "decel_plan", "speed_gain", "throttle_max", "brake_max",
                     "correction_time")
-        non_negative = ("reaction_delay", "steer_lag", "pedal_lag", "near_gain",
+        non_negative = ("reaction_delay", "steer_lag", "pedal_lag", "near_gain", "understeer",
                         "speed_hysteresis", "dead_band", "refractory", "noise_base_steer",
                         "noise_gain_steer", "noise_base_pedal", "noise_gain_pedal")
         for name in positive:
@@ -101,7 +107,6 @@ PRESETS = {
         steer_lag=0.05,
         pedal_lag=0.1,
         far_time=1.2,
-        near_gain=0.18,
         cruise_speed=27.0,
         a_lat_max=4.0,
         decel_plan=3.0,
@@ -173,7 +178,7 @@ class Driver:
         preview = obs["preview"]
         d_far = max(p.far_min, p.far_time * v)
         d_near = max(p.near_min, p.near_time * v)
-        target = (2.0 * p.wheelbase / d_far * _angle_at(preview, d_far)
+        target = (2.0 * (p.wheelbase + p.understeer * v * v) / d_far * _angle_at(preview, d_far)
                   + p.near_gain * _angle_at(preview, d_near))
         steer_cmd = self._steer(target)
         pedal_cmd = self._pedal_target(v, self._target_speed(obs["curvature_ahead"]))

@@ -149,7 +149,9 @@ class WorldParams:
     """Settings of the simulated robot and ORU mockup.
 
     timestep: physics step (s). control_timestep: IK/servo update period (s), a whole
-    number of physics steps. release_turns: screw turns before the hold-down lets go.
+    number of physics steps. sample_rate: rate (Hz) at which the data logger records
+    and the hand-controller signal is read (40 Hz in paper 001); its period must be a
+    whole number of control periods. release_turns: screw turns before the hold-down lets go.
     driver_speed: hex-driver speed (rad/s) at drive = 1. start_height: height (m) of the
     tool above the grasp height at the start. rest_spread: half-width (rad) of the
     uniform spread of the per-operation rest posture around the start posture.
@@ -158,34 +160,49 @@ class WorldParams:
     """
 
     timestep: float = 0.0025
-    control_timestep: float = 0.005
+    control_timestep: float = 0.0125
+    sample_rate: float = 40.0
     release_turns: float = 3.0
     driver_speed: float = 4.0 * math.pi
     start_height: float = 0.25
     rest_spread: float = 0.6
-    servo_kp: float = 300.0
-    servo_kv: float = 30.0
-    max_servo_lead: float = 0.1
+    servo_kp: float = 1000.0
+    servo_kv: float = 150.0
+    max_servo_lead: float = 0.05
 
     def __post_init__(self):
-        for name in ("timestep", "control_timestep", "release_turns", "driver_speed",
+        for name in ("timestep", "control_timestep", "sample_rate", "release_turns", "driver_speed",
                      "start_height", "servo_kp", "servo_kv", "max_servo_lead"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"WorldParams.{name} must be > 0, got {getattr(self, name)!r}")
         if self.rest_spread < 0:
             raise ValueError(f"WorldParams.rest_spread must be >= 0, got {self.rest_spread!r}")
-        ratio = self.control_timestep / self.timestep
-        if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+        if not _whole_multiple(self.control_timestep, self.timestep):
             raise ValueError(
                 f"WorldParams.control_timestep must be a whole multiple of timestep "
                 f"({self.timestep!r}), got {self.control_timestep!r}")
+        if not _whole_multiple(1.0 / self.sample_rate, self.control_timestep):
+            raise ValueError(
+                f"WorldParams.sample_rate must make 1/sample_rate a whole multiple of "
+                f"control_timestep ({self.control_timestep!r}), got {self.sample_rate!r}")
         if self.start_height > 0.35:
             raise ValueError(
                 f"WorldParams.start_height must be <= 0.35 m (reach), got {self.start_height!r}")
 
     @property
     def n_sub_steps(self):
+        """Physics steps per control step."""
         return round(self.control_timestep / self.timestep)
+
+    @property
+    def controls_per_sample(self):
+        """Control steps per logged sample."""
+        return round(1.0 / (self.sample_rate * self.control_timestep))
+
+
+def _whole_multiple(value, unit):
+    ratio = value / unit
+    return round(ratio) >= 1 and abs(ratio - round(ratio)) < 1e-9
 
 
 def model_xml(params=WorldParams()):
@@ -328,6 +345,21 @@ def solve_configuration(model, position, rotation, q_start, q_rest, iterations=4
     return q
 
 
+def start_position(params):
+    """Tool centre point (m) at the start of an operation: above the grasp point."""
+    return np.array([*HOLD_XY, GRASP_HEIGHT + params.start_height])
+
+
+@functools.lru_cache(maxsize=8)
+def start_posture(params):
+    """The arm's start configuration for `params` (solved once, then cached)."""
+    model = mujoco.MjModel.from_xml_string(model_xml(params))
+    q = solve_configuration(model, start_position(params), TOOL_ROTATION,
+                            _SOLVE_GUESS, _SOLVE_GUESS)
+    q.flags.writeable = False
+    return q
+
+
 class OruExchange(base.Task):
     """Teleoperated ORU exchange: the action is the hand controller's (vz, grip, drive).
 
@@ -342,24 +374,15 @@ class OruExchange(base.Task):
         self.params = params
         self.ik_params = ik_params
         self._fixed_rest = None if rest_posture is None else np.asarray(rest_posture, float)
-        self._start_posture = None
         self.rest_posture = None
         self._hold = None
         self._z_ref = None
 
-    def start_posture(self, physics):
-        """The arm's start configuration (solved once per task)."""
-        if self._start_posture is None:
-            self._start_posture = solve_configuration(
-                physics.model.ptr, self.start_position(), TOOL_ROTATION,
-                _SOLVE_GUESS, _SOLVE_GUESS)
-        return self._start_posture
-
     def start_position(self):
-        return np.array([*HOLD_XY, GRASP_HEIGHT + self.params.start_height])
+        return start_position(self.params)
 
     def initialize_episode(self, physics):
-        q0 = self.start_posture(physics)
+        q0 = start_posture(self.params)
         if self._fixed_rest is None:
             spread = self.params.rest_spread
             self.rest_posture = q0 + self.random.uniform(-spread, spread, size=q0.shape)

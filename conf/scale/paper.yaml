@@ -1,0 +1,2 @@
+# The papers' sizes: what a person runs to reproduce the results.
+name: paper

@@ -1,0 +1,66 @@
+"""Figures: atomic PNG output and the plot kinds several studies share."""
+
+from __future__ import annotations
+
+import os
+
+import matplotlib
+
+matplotlib.use("Agg")  # no display on the machines this runs on
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+
+from .atomic import atomic_path  # noqa: E402
+
+
+def save_figure(fig: plt.Figure, path: str | os.PathLike, dpi: int = 120) -> None:
+    """Save as PNG atomically and close the figure."""
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=dpi, bbox_inches="tight")
+    plt.close(fig)
+
+
+def similarity_heatmap(table: pd.DataFrame, title: str, paper: pd.DataFrame | None = None):
+    """Annotated heatmap of a sigma table (rows compared, columns HMMs), paper beside it."""
+    panels = [("reproduced", table)] + ([("paper", paper)] if paper is not None else [])
+    fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.8),
+                             squeeze=False)
+    for ax, (label, data) in zip(axes[0], panels):
+        values = data.to_numpy(dtype=float)
+        im = ax.imshow(np.clip(values, 0, 1.2), cmap="viridis", vmin=0, vmax=1.2)
+        ax.set_xticks(range(data.shape[1]), [f"HMM: {c}" for c in data.columns])
+        ax.set_yticks(range(data.shape[0]), list(data.index))
+        for (i, j), v in np.ndenumerate(values):
+            ax.text(j, i, f"{v:.3f}", ha="center", va="center",
+                    color="black" if v > 0.6 else "white")
+        ax.set_title(label)
+    fig.colorbar(im, ax=axes[0].tolist(), shrink=0.8, label="sigma")
+    fig.suptitle(title)
+    return fig
+
+
+def ranking_plot(scores: np.ndarray, title: str, ylabel: str, labels=None):
+    """Score of every trajectory, best and worst marked (paper 001, Figures 8-10)."""
+    scores = np.asarray(scores, dtype=float)
+    numbers = np.arange(1, len(scores) + 1)
+    fig, ax = plt.subplots(figsize=(7, 3.6))
+    if labels is None:
+        ax.plot(numbers, scores, "o-", ms=3, lw=0.8)
+    else:
+        labels = np.asarray(labels)
+        ax.plot(numbers, scores, "-", color="0.7", lw=0.8)
+        for name in dict.fromkeys(labels):
+            sel = labels == name
+            ax.plot(numbers[sel], scores[sel], "o", ms=4, label=name)
+        ax.legend(fontsize=8)
+    best, worst = int(np.argmax(scores)), int(np.argmin(scores))
+    for idx, word in ((best, "best"), (worst, "worst")):
+        ax.annotate(f"{word}: No. {idx + 1}", (numbers[idx], scores[idx]),
+                    xytext=(10, 10 if word == "best" else -15), textcoords="offset points",
+                    arrowprops={"arrowstyle": "->"})
+    ax.set_xlabel("trajectory number")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    return fig

@@ -1,0 +1,1 @@
+"""Hydra-configured studies that reproduce the papers' experiments (``python -m studies``)."""

@@ -1,0 +1,87 @@
+"""Run one study inside Hydra's run directory and write what a person needs to judge it.
+
+Every run writes ``recording.rrd`` (rerun), ``figures/*.png`` and, last of all,
+``results.csv``: a run directory with a ``results.csv`` is complete. Each of them is
+written atomically, so an interrupted run leaves none of them half-written.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib
+import logging
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig, OmegaConf
+
+from hmmskill.io.cache import ArrayCache
+from hmmskill.io.figures import save_figure
+from hmmskill.io.recording import Recording
+from hmmskill.io.results import ResultTable
+
+log = logging.getLogger(__name__)
+
+#: study name -> module with ``blueprint()`` and ``run(study, ctx)``
+MODULES = {"toy": "studies.toy", "benchmark": "studies.benchmark"}
+
+
+@dataclass
+class RunContext:
+    """What a study gets: where to write, its seed, the cache, the results and recording."""
+
+    output_dir: Path
+    seed: int
+    scale: str
+    cache: ArrayCache
+    recording: Recording
+    results: ResultTable = field(default_factory=ResultTable)
+
+    def rng(self, purpose: str) -> np.random.Generator:
+        """A generator for one purpose, fixed by the run's seed and the purpose's name.
+
+        Named streams keep each random draw independent of the others, so adding a draw
+        for one purpose does not change any other, and parallel jobs agree with serial.
+        """
+        return np.random.default_rng([self.seed, _stable_int(purpose)])
+
+    def seed_for(self, purpose: str) -> int:
+        return int(self.rng(purpose).integers(2**31))
+
+    def save_figure(self, fig, name: str) -> Path:
+        path = self.output_dir / "figures" / name
+        save_figure(fig, path)
+        log.info("figure: %s", path)
+        return path
+
+
+def _stable_int(text: str) -> int:
+    return int.from_bytes(hashlib.sha256(text.encode()).digest()[:4], "little")
+
+
+def resolve(cfg: DictConfig):
+    """The typed, checked study settings; raises before any work on a bad config."""
+    OmegaConf.resolve(cfg)
+    return OmegaConf.to_object(cfg.study), OmegaConf.to_object(cfg.scale)
+
+
+def run_study(cfg: DictConfig) -> Path:
+    study, scale = resolve(cfg)
+    output_dir = Path(HydraConfig.get().runtime.output_dir)
+    module = importlib.import_module(MODULES[study.name])
+    log.info("study %s at scale %s, seed %d -> %s", study.name, scale.name, cfg.seed,
+             output_dir)
+    started = time.perf_counter()
+    with Recording(output_dir / "recording.rrd", "hmmskill",
+                   recording_id=f"{study.name}-{scale.name}-seed{cfg.seed}",
+                   blueprint=module.blueprint()) as recording:
+        ctx = RunContext(output_dir, cfg.seed, scale.name,
+                         ArrayCache(cfg.cache_dir, enabled=cfg.use_cache), recording)
+        module.run(study, ctx)
+    ctx.results.write(output_dir / "results.csv")
+    log.info("study %s done in %.1f s: %d results in %s", study.name,
+             time.perf_counter() - started, len(ctx.results), output_dir / "results.csv")
+    return output_dir

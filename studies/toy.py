@@ -1,0 +1,168 @@
+"""Paper 000, section 2.1: static RMS error misleads; stochastic similarity does not.
+
+Table 1 (row 1 corrected, as READING.md explains), the RMS error of the three learned
+models on it, Figure 1 (the system and the models driven by Eq. 5), and what the paper
+argues but does not measure: sigma of each model's output under a stochastic input with
+the same statistics as the source's, against an HMM trained on the true system's output.
+"""
+
+from __future__ import annotations
+
+import logging
+
+import matplotlib.pyplot as plt
+import numpy as np
+import rerun as rr
+import rerun.blueprint as rrb
+
+from hmmskill.similarity import (
+    bootstrap_similarity,
+    similarity,
+    split_subsequences,
+    symmetric_similarity,
+)
+from hmmskill.worlds import difference as toy
+
+from .app import RunContext
+from .config import ToyStudy
+
+log = logging.getLogger(__name__)
+MODELS = ("model1", "model2", "model3")
+
+
+def blueprint() -> rrb.Blueprint:
+    return rrb.Blueprint(rrb.Vertical(
+        rrb.TimeSeriesView(origin="signals/fig1", name="Figure 1: Eq. 5 input"),
+        rrb.TimeSeriesView(origin="signals/stochastic", name="stochastic input, run 0"),
+        rrb.Horizontal(rrb.TimeSeriesView(origin="hmm/training", name="HMM training"),
+                       rrb.TimeSeriesView(origin="hmm/window_loglik",
+                                          name="log P per window, run 0")),
+    ))
+
+
+def run(study: ToyStudy, ctx: RunContext) -> None:
+    _table1(ctx)
+    _figure1(study, ctx)
+    _stochastic_similarity(study, ctx)
+
+
+def _table1(ctx: RunContext) -> None:
+    table = toy.table1(corrected=True)
+    printed = toy.table1(corrected=False)
+    residual_printed = toy.one_step(toy.COEFFICIENTS["system"], printed[:1]) - printed[0, 3]
+    ctx.results.add("table1/row1/x", toy.ROW1_X_CORRECTED, paper=printed[0, 2],
+                    note=f"read as 0.25: the printed 0.4 misses Eq. 1 by "
+                         f"{residual_printed[0]:+.3f}, 0.25 satisfies it; rows 2-6 as printed")
+    for name in MODELS:
+        coefficients = toy.COEFFICIENTS[name]
+        ctx.results.add(
+            f"rms/{name}", toy.rms_error(coefficients, table), paper="the same for all three",
+            note=f"a1={coefficients[0]}, a2={coefficients[1]} on corrected Table 1; close "
+                 f"but not equal (on the printed table: "
+                 f"{toy.rms_error(coefficients, printed):.4f})")
+
+
+def _figure1(study: ToyStudy, ctx: RunContext) -> None:
+    x = toy.sine_input(study.fig1_steps)
+    k = np.arange(1, study.fig1_steps + 1)
+    fig, ax = plt.subplots(figsize=(7, 4))
+    styles = {"system": "k-", "model1": "r--", "model2": "b-.", "model3": "g:"}
+    ctx.recording.series("signals/fig1/x", x)
+    for name, coefficients in toy.COEFFICIENTS.items():
+        y = toy.simulate(coefficients, x)
+        ax.plot(k, y, styles[name], label=f"{name}: y(k+1) = {coefficients[0]} y(k) + "
+                                          f"{coefficients[1]} y(k-1) + x(k)")
+        ctx.recording.series(f"signals/fig1/{name}", y, steps=k)
+        ctx.results.add(f"fig1/{name}/y_final", float(y[-1]),
+                        note="model1 diverges (a1 + a2 = 1.01 > 1)" if name == "model1"
+                        else "")
+    ax.set_xlabel("k")
+    ax.set_ylabel("y(k)")
+    ax.set_title("Figure 1: system and learned models, x(k) = 0.1 sin(2 pi k / 100)")
+    ax.legend(fontsize=7)
+    ctx.save_figure(fig, "fig1_trajectories.png")
+
+
+def _stochastic_similarity(study: ToyStudy, ctx: RunContext) -> None:
+    shape = (study.n_runs, study.run_steps)
+    outputs = {}
+    for name in ("system", "system_fresh", *MODELS):
+        x = toy.random_input(shape, study.input_std, study.input_correlation,
+                             ctx.rng(f"input/{name}"))
+        outputs[name] = toy.simulate(toy.COEFFICIENTS[name.removesuffix("_fresh")], x)
+        if name == "system":
+            ctx.recording.series("signals/stochastic/x", x[0])
+        ctx.recording.series(f"signals/stochastic/{name}", outputs[name][0])
+
+    encoder = study.encoder.build(ctx.seed_for("encoder"))
+    encoder.fit([y[:, None] for y in outputs["system"]])
+    symbols = {name: encoder.transform_many([y[:, None] for y in runs])
+               for name, runs in outputs.items()}
+    pieces = {name: [p for s in seqs for p in split_subsequences(s, study.subsequence)]
+              for name, seqs in symbols.items()}
+    log.info("toy: %d training subsequences of %d symbols", len(pieces["system"]),
+             study.subsequence)
+
+    hmm = study.hmm.build(encoder.n_symbols_, ctx.seed_for("hmm"))
+    study.hmm.fit(hmm, pieces["system"])
+    ctx.recording.series("hmm/training/loglik", hmm.history_, timeline="iteration")
+
+    paper_order = {"model1": "near 0 (diverges)", "model2": "close to 1",
+                   "model3": "lower than model2"}
+    sigmas = {}
+    for name in ("system_fresh", *MODELS):
+        sigma = similarity(hmm, pieces["system"], pieces[name])
+        low, high, _ = bootstrap_similarity(hmm, pieces["system"], pieces[name],
+                                            n_boot=study.n_boot,
+                                            random_state=ctx.seed_for(f"boot/{name}"))
+        sigmas[name] = sigma
+        ctx.results.add(f"sigma/{name}", sigma, paper=paper_order.get(name, ""),
+                        note=f"95% bootstrap CI [{low:.3f}, {high:.3f}]" +
+                             ("; fresh runs of the true system: the method's noise floor"
+                              if name == "system_fresh" else ""))
+        window_loglik = _per_window_loglik(hmm, symbols[name][0], study.subsequence)
+        ctx.recording.series(f"hmm/window_loglik/{name}", window_loglik)
+    ordered = sigmas["model2"] > sigmas["model3"] > sigmas["model1"]
+    ctx.results.add("sigma/order_model2>model3>model1", int(ordered),
+                    paper="expected (section 2.1)",
+                    note="1 if the expected ordering came out; a model whose output is a "
+                         "damped copy of the source's (model3: gain 33 instead of 100) "
+                         "concentrates on the source's most probable symbols, so the "
+                         "one-sided Eq. 7 can exceed 1 for it")
+    symmetric = {}
+    for name in ("system_fresh", *MODELS):
+        own = study.hmm.build(encoder.n_symbols_, ctx.seed_for("hmm"))
+        study.hmm.fit(own, pieces[name])
+        symmetric[name] = symmetric_similarity(hmm, own, pieces["system"], pieces[name])
+        ctx.results.add(f"symmetric/{name}", symmetric[name],
+                        note="sqrt(P_VU P_UV / (P_UU P_VV)), an HMM trained on each side "
+                             "(the authors' later journal form): about 1 for alike processes, "
+                             "lower when each HMM prefers its own data")
+    ordered = symmetric["model2"] > symmetric["model3"] > symmetric["model1"]
+    ctx.results.add("symmetric/order_model2>model3>model1", int(ordered),
+                    paper="expected (section 2.1)", note="1 if the expected ordering came out")
+    ctx.results.add("symbols/system", sum(len(s) for s in symbols["system"]),
+                    note=f"{study.n_runs} runs x {study.run_steps} steps, window "
+                         f"{study.encoder.window}")
+    _sigma_figure(sigmas, symmetric, ctx)
+
+
+def _per_window_loglik(hmm, symbols: np.ndarray, length: int) -> np.ndarray:
+    """log P per symbol of consecutive subsequences of one run (a score over time)."""
+    pieces = split_subsequences(symbols, length)
+    return hmm.score_many(pieces) / np.array([len(p) for p in pieces])
+
+
+def _sigma_figure(sigmas: dict[str, float], symmetric: dict[str, float],
+                  ctx: RunContext) -> None:
+    fig, ax = plt.subplots(figsize=(6, 3.4))
+    names = list(sigmas)
+    pos = np.arange(len(names))
+    ax.bar(pos - 0.2, [sigmas[n] for n in names], 0.4, label="Eq. 7 (one HMM)")
+    ax.bar(pos + 0.2, [symmetric[n] for n in names], 0.4, label="symmetric (two HMMs)")
+    ax.axhline(1.0, color="k", lw=0.6)
+    ax.set_xticks(pos, names)
+    ax.set_ylabel("similarity to the true system")
+    ax.set_title("Stochastic similarity under a random input (the paper's argument)")
+    ax.legend(fontsize=8)
+    ctx.save_figure(fig, "fig1b_sigma.png")
