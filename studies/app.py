@@ -8,7 +8,6 @@ written atomically, so an interrupted run leaves none of them half-written.
 from __future__ import annotations
 
 import hashlib
-import importlib
 import logging
 import time
 from dataclasses import dataclass, field
@@ -23,11 +22,9 @@ from hmmskill.io.figures import save_figure
 from hmmskill.io.recording import Recording
 from hmmskill.io.results import ResultTable
 
+from .config import study_modules
+
 log = logging.getLogger(__name__)
-
-#: study name -> module with ``blueprint()`` and ``run(study, ctx)``
-MODULES = {"toy": "studies.toy", "benchmark": "studies.benchmark"}
-
 
 @dataclass
 class RunContext:
@@ -71,7 +68,7 @@ def resolve(cfg: DictConfig):
 def run_study(cfg: DictConfig) -> Path:
     study, scale = resolve(cfg)
     output_dir = Path(HydraConfig.get().runtime.output_dir)
-    module = importlib.import_module(MODULES[study.name])
+    module = study_modules()[study.name]
     log.info("study %s at scale %s, seed %d -> %s", study.name, scale.name, cfg.seed,
              output_dir)
     started = time.perf_counter()

@@ -11,7 +11,11 @@ as ``${scale:PAPER,SMOKE}``; an override on the command line replaces the pair.
 
 from __future__ import annotations
 
+import importlib
+import pkgutil
 from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from types import ModuleType
 from typing import Any, Optional
 
 from hydra.core.config_store import ConfigStore
@@ -104,50 +108,6 @@ class HMMConfig:
 
 
 @dataclass
-class ToyStudy:
-    """Paper 000 section 2.1: Table 1, Figure 1, and sigma under a stochastic input."""
-
-    name: str = "toy"
-    fig1_steps: int = 300
-    n_runs: int = 20
-    run_steps: int = 2000
-    input_std: float = 0.01
-    input_correlation: float = 0.5
-    subsequence: int = 40
-    n_boot: int = 1000
-    encoder: EncoderConfig = field(default_factory=lambda: EncoderConfig(n_levels=32))
-    hmm: HMMConfig = field(default_factory=HMMConfig)
-
-    def __post_init__(self):
-        require_positive("study", self, "fig1_steps", "n_runs", "run_steps", "input_std",
-                         "subsequence", "n_boot")
-        require(0 <= self.input_correlation < 1, "study.input_correlation",
-                self.input_correlation, "in [0, 1)")
-
-
-@dataclass
-class BenchmarkStudy:
-    """Speed of the kernels, LBG and the simulators, side by side with references."""
-
-    name: str = "benchmark"
-    n_states: int = 5
-    n_symbols: int = 256
-    n_sequences: int = 100
-    sequence_length: int = 400
-    long_length: int = 100_000
-    n_streams: int = 7
-    repeats: int = 5
-    lbg_vectors: int = 35_000
-    lbg_dims: int = 16
-    lbg_levels: int = 256
-
-    def __post_init__(self):
-        require_positive("study", self, "n_states", "n_symbols", "n_sequences",
-                         "sequence_length", "long_length", "n_streams", "repeats",
-                         "lbg_vectors", "lbg_dims", "lbg_levels")
-
-
-@dataclass
 class Config:
     study: Any = MISSING
     scale: ScaleConfig = field(default_factory=ScaleConfig)
@@ -156,12 +116,30 @@ class Config:
     use_cache: bool = True
 
 
-#: study name -> (schema, module that runs it)
-SCHEMAS: dict[str, type] = {"toy": ToyStudy, "benchmark": BenchmarkStudy}
+#: modules of the ``studies`` package that are not studies
+_NOT_STUDIES = {"__main__", "app", "config", "report"}
+
+
+def study_modules() -> dict[str, ModuleType]:
+    """Every study: a module of this package with ``SCHEMA``, ``blueprint`` and ``run``.
+
+    The study's name is its schema's ``name`` default, which is also the name of its
+    ``conf/study/NAME.yaml``.
+    """
+    package = Path(__file__).parent
+    modules = {}
+    for info in pkgutil.iter_modules([str(package)]):
+        if info.name in _NOT_STUDIES:
+            continue
+        module = importlib.import_module(f"studies.{info.name}")
+        if hasattr(module, "SCHEMA"):
+            modules[module.SCHEMA.name] = module
+    return modules
 
 
 def register() -> None:
+    """Store the primary schema and each study's (``schema/study/NAME``) for Hydra."""
     cs = ConfigStore.instance()
     cs.store(name="config_schema", node=Config)
-    for name, schema in SCHEMAS.items():
-        cs.store(group="study", name=f"{name}_schema", node=schema)
+    for name, module in study_modules().items():
+        cs.store(group="schema/study", name=name, node=module.SCHEMA)

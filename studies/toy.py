@@ -9,10 +9,10 @@ the same statistics as the source's, against an HMM trained on the true system's
 from __future__ import annotations
 
 import logging
+from dataclasses import dataclass, field
 
 import matplotlib.pyplot as plt
 import numpy as np
-import rerun as rr
 import rerun.blueprint as rrb
 
 from hmmskill.similarity import (
@@ -24,10 +24,35 @@ from hmmskill.similarity import (
 from hmmskill.worlds import difference as toy
 
 from .app import RunContext
-from .config import ToyStudy
+from .config import EncoderConfig, HMMConfig, require, require_positive
 
 log = logging.getLogger(__name__)
 MODELS = ("model1", "model2", "model3")
+
+
+@dataclass
+class ToyStudy:
+    """Paper 000 section 2.1: Table 1, Figure 1, and sigma under a stochastic input."""
+
+    name: str = "toy"
+    fig1_steps: int = 300
+    n_runs: int = 20
+    run_steps: int = 2000
+    input_std: float = 0.01
+    input_correlation: float = 0.5
+    subsequence: int = 40
+    n_boot: int = 1000
+    encoder: EncoderConfig = field(default_factory=lambda: EncoderConfig(n_levels=32))
+    hmm: HMMConfig = field(default_factory=HMMConfig)
+
+    def __post_init__(self):
+        require_positive("study", self, "fig1_steps", "n_runs", "run_steps", "input_std",
+                         "subsequence", "n_boot")
+        require(0 <= self.input_correlation < 1, "study.input_correlation",
+                self.input_correlation, "in [0, 1)")
+
+
+SCHEMA = ToyStudy
 
 
 def blueprint() -> rrb.Blueprint:

@@ -1,7 +1,7 @@
 # Paper 000, section 2.1: the toy difference equation (Table 1, Figure 1), plus the
 # stochastic similarity that the paper argues for but does not measure.
 defaults:
-  - toy_schema
+  - /schema/study@_here_: toy
   - _self_
 
 name: toy

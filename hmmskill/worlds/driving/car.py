@@ -133,11 +133,12 @@ def car_xml(car: CarSpec) -> str:
     half_len = 0.5 * car.body_length
     wheels = "\n".join(
         f'<geom name="wheel_{n}" type="cylinder" size="0.33 0.12" pos="{x} {y} 0.33" '
-        f'euler="90 0 0" material="tyre"/>'
+        f'euler="90 0 0" material="tyre" group="2"/>'
         for n, x, y in (("fl", a, 0.5 * w - 0.15), ("fr", a, -0.5 * w + 0.15),
                         ("rl", -b, 0.5 * w - 0.15), ("rr", -b, -0.5 * w + 0.15)))
     # Cameras look along their -z axis; these xyaxes point them along the car's +x,
-    # tilted down a little.
+    # tilted down a little. The car's own geoms are in group 2, which the driver's
+    # view hides (the eye sits inside the cabin).
     return f"""
 <mujoco model="car">
   <compiler angle="degree"/>
@@ -148,6 +149,9 @@ def car_xml(car: CarSpec) -> str:
   <visual>
     <global offwidth="640" offheight="480"/>
     <quality shadowsize="0"/>
+    <!-- Clip planes are fractions of the model extent, which the 5 km ground plane
+         makes 1000 m: near at 0.2 m, far at 1000 m. -->
+    <map znear="0.0002" zfar="1"/>
     <headlight ambient="0.5 0.5 0.5" diffuse="0.4 0.4 0.4"/>
   </visual>
   <asset>
@@ -168,10 +172,10 @@ def car_xml(car: CarSpec) -> str:
       <joint name="y" type="slide" axis="0 1 0"/>
       <joint name="yaw" type="hinge" axis="0 0 1"/>
       <inertial pos="0 0 0" mass="{car.mass}" diaginertia="{0.3 * car.yaw_inertia} {car.yaw_inertia} {car.yaw_inertia}"/>
-      <geom name="chassis" type="box" pos="{body_x} 0 0.65" size="{half_len} {0.5 * w} 0.3" material="paint"/>
-      <geom name="cabin" type="box" pos="{body_x - 0.3} 0 1.15" size="{0.45 * half_len} {0.45 * w} 0.25" material="glass"/>
+      <geom name="chassis" type="box" pos="{body_x} 0 0.55" size="{half_len} {0.5 * w} 0.25" material="paint" group="2"/>
+      <geom name="cabin" type="box" pos="{body_x - 0.3} 0 1.05" size="{0.45 * half_len} {0.45 * w} 0.25" material="glass" group="2"/>
       {wheels}
-      <camera name="driver" pos="{body_x - 0.2} 0.35 1.25" xyaxes="0 -1 0 0.1 0 1"/>
+      <camera name="driver" pos="{body_x + 0.3} 0.35 1.35" xyaxes="0 -1 0 0.15 0 1"/>
       <camera name="chase" pos="-12 0 4.5" xyaxes="0 -1 0 0.3 0 1"/>
     </body>
   </worldbody>

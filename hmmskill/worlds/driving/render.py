@@ -11,7 +11,7 @@ import math
 
 import mujoco
 import numpy as np
-from dm_control.mujoco import engine
+from dm_control.mujoco import engine, wrapper
 
 from hmmskill.worlds.driving.car import CarPhysics
 from hmmskill.worlds.driving.road import Road
@@ -20,6 +20,7 @@ ASPHALT = (0.25, 0.25, 0.27, 1.0)
 PAINT = (0.95, 0.95, 0.9, 1.0)
 EDGE_WIDTH = 0.15
 DASH_WIDTH = 0.12
+CAR_GROUP = 2  # the geom group of the car body in `car.car_xml`
 
 
 def _add_box(scene, pos, half_size, yaw, rgba):
@@ -27,10 +28,11 @@ def _add_box(scene, pos, half_size, yaw, rgba):
         return
     c, s = math.cos(yaw), math.sin(yaw)
     mat = np.array([c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0])
-    mujoco.mjv_initGeom(scene.geoms[scene.ngeom], mujoco.mjtGeom.mjGEOM_BOX,
+    # Count the geom first: dm_control's scene wrapper exposes only geoms in use.
+    scene.ngeom += 1
+    mujoco.mjv_initGeom(scene.geoms[scene.ngeom - 1], mujoco.mjtGeom.mjGEOM_BOX,
                         np.asarray(half_size, float), np.asarray(pos, float), mat,
                         np.asarray(rgba, np.float32))
-    scene.ngeom += 1
 
 
 def road_scene_callback(road: Road, s_from: float, s_to: float, ds: float = 2.0):
@@ -42,7 +44,6 @@ def road_scene_callback(road: Road, s_from: float, s_to: float, ds: float = 2.0)
     tile = 0.5 * ds + 0.05  # a little overlap hides seams in curves
 
     def callback(physics, scene):
-        scene = scene.ptr  # dm_control's wrapper exposes only the geoms already in use
         for i in range(s.size):
             _add_box(scene, (x[i], y[i], 0.005), (tile, half, 0.005), h[i], ASPHALT)
             for side in (-1.0, 1.0):
@@ -61,7 +62,8 @@ def render_driver_view(physics: CarPhysics, road: Road, height: int = 120, width
     """An (height, width, 3) uint8 image from one of the car's cameras ("driver", "chase").
 
     The road is drawn from `behind` m behind to `ahead` m ahead of the car's arc
-    length `s` (found by projecting the car when not given).
+    length `s` (found by projecting the car when not given). The driver's camera
+    sits inside the cabin, so its view leaves out the car's own geoms.
     """
     if s is None:
         x, y, _ = physics.pose()
@@ -71,7 +73,10 @@ def render_driver_view(physics: CarPhysics, road: Road, height: int = 120, width
     cam = engine.Camera(physics, height=height, width=width, camera_id=camera,
                         max_geom=physics.model.ngeom + 4 * n_tiles + 50,
                         scene_callback=callback)
+    option = wrapper.MjvOption()
+    if camera == "driver":
+        option.geomgroup[CAR_GROUP] = 0
     try:
-        return cam.render()
+        return cam.render(scene_option=option)
     finally:
         cam.scene.free()

@@ -126,6 +126,9 @@ _MJCF = """
   <equality>
     <joint name="hold_down" joint1="unit_lift" polycoef="0 0 0 0 0" solref="0.004 1" solimp="0.99 0.999 0.001"/>
   </equality>
+  <sensor>
+    <framelinvel name="tcp_velocity" objtype="site" objname="tcp"/>
+  </sensor>
   <actuator>
 {arm_actuators}
     <position name="jaw_left" joint="jaw_left" kp="2000" ctrlrange="0 {jaw_travel}" forcerange="-10 10"/>
@@ -239,6 +242,8 @@ class Physics(dm_mujoco.Physics):
             hold_down=m.name2id("hold_down", "equality"),
             release_angle=float(m.numeric_data[m.name2id("release_angle", "numeric")]),
             bodies=np.array([m.name2id(b, "body") for b in BODY_NAMES]),
+            tcp_velocity=slice(m.sensor_adr[m.name2id("tcp_velocity", "sensor")],
+                               m.sensor_adr[m.name2id("tcp_velocity", "sensor")] + 3),
         )
 
     def step(self, nstep=1):
@@ -271,7 +276,7 @@ class Physics(dm_mujoco.Physics):
 
     def end_effector_velocity(self):
         """World-frame linear velocity (m/s) of the tool centre point."""
-        return self.end_effector_jacobian()[:3] @ self.joint_velocities()
+        return self.data.sensordata[self._ids.tcp_velocity].copy()
 
     def end_effector_jacobian(self):
         """6 x 7 Jacobian (linear rows, then angular) of the tool centre point."""
@@ -291,7 +296,8 @@ class Physics(dm_mujoco.Physics):
 
     def jaw_closure(self):
         """Mean jaw travel as a fraction of full closure, 0 open to 1 closed."""
-        return float(self.data.qpos[self._ids.jaws_qpos].mean() / JAW_TRAVEL)
+        left, right = self.data.qpos[self._ids.jaws_qpos]
+        return float(0.5 * (left + right) / JAW_TRAVEL)
 
     def link_poses(self):
         """World positions (n, 3) and quaternions (n, 4, wxyz) of BODY_NAMES."""
@@ -307,7 +313,7 @@ class Physics(dm_mujoco.Physics):
         self.data.ctrl[ids.arm_vel] = qdot
 
     def set_tool(self, grip, drive_speed):
-        self.data.ctrl[self._ids.jaws] = np.clip(grip, 0.0, 1.0) * JAW_TRAVEL
+        self.data.ctrl[self._ids.jaws] = min(max(grip, 0.0), 1.0) * JAW_TRAVEL
         self.data.ctrl[self._ids.driver] = drive_speed
 
     def set_arm_configuration(self, q):
