@@ -1,0 +1,196 @@
+"""The Hydra app: config composition and validation, a real multirun, report, cache, toy."""
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from hydra import compose, initialize_config_dir
+
+from hmmskill.io.cache import ArrayCache
+from hmmskill.io.recording import read_row_counts
+from hmmskill.worlds import difference as toy
+from studies.app import resolve
+from studies.config import register, study_modules
+
+ROOT = Path(__file__).resolve().parents[1]
+STUDY_NAMES = sorted(p.stem for p in (ROOT / "conf" / "study").glob("*.yaml"))
+
+
+def run_app(*args, cwd, timeout=300):
+    env = dict(os.environ, MUJOCO_GL="egl", HYDRA_FULL_ERROR="0")
+    return subprocess.run([sys.executable, "-m", "studies", *args], cwd=cwd, env=env,
+                          capture_output=True, text=True, timeout=timeout)
+
+
+def composed(*overrides):
+    register()
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        return compose(config_name="config", overrides=list(overrides))
+
+
+def test_every_study_yaml_has_a_module_and_the_other_way_round():
+    assert sorted(study_modules()) == STUDY_NAMES
+    assert "toy" in STUDY_NAMES
+
+
+@pytest.mark.parametrize("scale", ["paper", "smoke"])
+@pytest.mark.parametrize("name", STUDY_NAMES)
+def test_every_study_composes_and_validates_at_every_scale(name, scale):
+    cfg = composed(f"study={name}", f"scale={scale}")
+    study, scale_cfg = resolve(cfg)
+    assert study.name == name and scale_cfg.name == scale
+    assert type(study) is study_modules()[name].SCHEMA
+
+
+def test_scale_picks_sizes_and_an_override_beats_both():
+    assert resolve(composed("study=toy", "scale=paper"))[0].n_runs == 20
+    assert resolve(composed("study=toy", "scale=smoke"))[0].n_runs == 6
+    assert resolve(composed("study=toy", "scale=smoke", "study.n_runs=9"))[0].n_runs == 9
+
+
+@pytest.mark.parametrize(
+    "override, message",
+    [
+        ("study.bogus=1", "Key 'bogus' not in 'ToyStudy'"),
+        ("study.n_runs=abc", "Value 'abc' of type 'str' could not be converted to Integer"),
+        ("study.n_runs=-3", "study.n_runs must be > 0, got -3"),
+        ("study.encoder.layout=sideways", "study.encoder: layout"),
+        ("scale=huge", "Could not find 'scale/huge'"),
+        ("study=nope", "Available options in 'study'"),
+    ],
+)
+def test_bad_overrides_fail_before_work_with_a_clear_message(tmp_path, override, message):
+    args = ["study=toy", "scale=smoke", override] if not override.startswith("study=") \
+        else [override, "scale=smoke"]
+    proc = run_app(*args, f"hydra.run.dir={tmp_path / 'run'}", cwd=tmp_path)
+    assert proc.returncode != 0
+    assert message in proc.stderr + proc.stdout
+    assert not (tmp_path / "run" / "results.csv").exists()
+    assert not (tmp_path / "run" / "recording.rrd").exists()
+
+
+def test_toy_rms_against_hand_computed_values():
+    table = toy.table1(corrected=True)
+    # Model errors are 0.01 * (y(k) - y(k-1)) or sums like it, row by row, by hand:
+    # model2: 0.01 y(k) - 0.01 y(k-1) -> [0, 0, -0.005, 0.001, 0.002, -0.002]
+    # model1: 0.01 y(k) + 0.01 y(k-1) -> [0.002, 0.002, -0.001, 0.005, 0.002, 0.002]
+    # model3: -0.01 y(k) - 0.01 y(k-1) -> the negative of model1's
+    hand = {
+        "model1": np.sqrt((4 + 4 + 1 + 25 + 4 + 4) * 1e-6 / 6),
+        "model2": np.sqrt((0 + 0 + 25 + 1 + 4 + 4) * 1e-6 / 6),
+        "model3": np.sqrt((4 + 4 + 1 + 25 + 4 + 4) * 1e-6 / 6),
+    }
+    for name, expected in hand.items():
+        assert toy.rms_error(toy.COEFFICIENTS[name], table) == pytest.approx(expected,
+                                                                            rel=1e-12)
+    assert toy.rms_error(toy.COEFFICIENTS["system"], table) == pytest.approx(0, abs=1e-15)
+    assert toy.rms_error(toy.COEFFICIENTS["system"], toy.table1(corrected=False)) > 0.05
+
+
+def test_figure1_model1_diverges_and_model2_tracks():
+    x = toy.sine_input(300)
+    y = {name: toy.simulate(c, x) for name, c in toy.COEFFICIENTS.items()}
+    assert np.abs(y["model1"][-50:]).max() > 5 * np.abs(y["system"][-50:]).max()
+    assert np.abs(y["model2"] - y["system"]).max() < 0.1 * np.abs(y["system"]).max()
+
+
+def test_cache_entry_is_complete_or_absent(tmp_path):
+    cache = ArrayCache(tmp_path)
+    key = {"what": "drive", "seed": 1}
+
+    def interrupted():
+        raise KeyboardInterrupt("stopped midway")
+
+    with pytest.raises(KeyboardInterrupt):
+        cache.get_or_make("drives", key, interrupted)
+    assert not cache.entry("drives", key).exists()
+    # A half-built folder left by a killed process is not an entry either.
+    (tmp_path / "drives" / f".{cache.entry('drives', key).name}.x.part").mkdir(parents=True)
+    calls = []
+
+    def make():
+        calls.append(1)
+        return {"y": np.arange(3.0)}
+
+    first = cache.get_or_make("drives", key, make)
+    second = cache.get_or_make("drives", key, make)
+    assert len(calls) == 1
+    np.testing.assert_array_equal(first["y"], second["y"])
+    assert cache.get_or_make("drives", {**key, "seed": 2}, make) and len(calls) == 2
+
+
+@pytest.fixture(scope="module")
+def smoke_sweep(tmp_path_factory):
+    """One real multirun over two studies, in parallel through the joblib launcher."""
+    tmp = tmp_path_factory.mktemp("sweep")
+    proc = run_app("--multirun", "study=toy,benchmark", "scale=smoke",
+                   "hydra/launcher=joblib", "hydra.launcher.n_jobs=2",
+                   f"hydra.sweep.dir={tmp / 'multirun'}", f"cache_dir={tmp / 'cache'}",
+                   cwd=tmp, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return tmp / "multirun"
+
+
+@pytest.mark.parametrize("study", ["toy", "benchmark"])
+def test_multirun_writes_results_figures_recording(smoke_sweep, study):
+    run_dir = next(d for d in smoke_sweep.iterdir() if d.name.endswith(f"_{study}"))
+    results = pd.read_csv(run_dir / "results.csv", keep_default_na=False)
+    assert list(results.columns[:4]) == ["quantity", "paper", "reproduced", "note"]
+    assert len(results) >= 3
+    figures = list((run_dir / "figures").glob("*.png"))
+    assert figures and all(f.stat().st_size > 5000 for f in figures)
+    counts = read_row_counts(run_dir / "recording.rrd")
+    assert any(path.startswith(("/signals", "/hmm", "/benchmark")) for path in counts)
+    assert (run_dir / ".hydra" / "config.yaml").is_file()
+    assert (run_dir / "study.log").read_text().count("INFO") >= 2
+    if study == "toy":
+        assert {"/signals/fig1/system", "/hmm/training/loglik"} <= set(counts)
+        assert counts["/signals/fig1/system"] == 300
+        assert (run_dir / "figures" / "fig1_trajectories.png").is_file()
+        rows = results.set_index("quantity")
+        assert float(rows.loc["table1/row1/x", "reproduced"]) == 0.25
+        assert float(rows.loc["rms/model2", "reproduced"]) == pytest.approx(0.0023805, 1e-4)
+
+
+def test_multirun_report_links_every_study(smoke_sweep):
+    report = (smoke_sweep / "report.md").read_text()
+    assert "## toy (smoke)" in report and "## benchmark (smoke)" in report
+    assert "| rms/model2 | the same for all three |" in report
+    for link in [line.split("](")[1].rstrip(")") for line in report.splitlines()
+                 if line.startswith("![")]:
+        assert (smoke_sweep / link).is_file()
+
+
+def test_parallel_and_serial_runs_agree(smoke_sweep, tmp_path):
+    proc = run_app("study=toy", "scale=smoke", f"hydra.run.dir={tmp_path / 'serial'}",
+                   f"cache_dir={tmp_path / 'cache'}", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    parallel_dir = next(d for d in smoke_sweep.iterdir() if d.name.endswith("_toy"))
+    serial = pd.read_csv(tmp_path / "serial" / "results.csv")
+    parallel = pd.read_csv(parallel_dir / "results.csv")
+    pd.testing.assert_frame_equal(serial, parallel)
+
+
+def test_submitit_local_launcher_runs_the_slurm_code_path(tmp_path):
+    pytest.importorskip("hydra_plugins.hydra_submitit_launcher")
+    proc = run_app("--multirun", "study=toy", "scale=smoke", "hydra/launcher=submitit_local",
+                   "hydra.launcher.timeout_min=5", f"hydra.sweep.dir={tmp_path / 'sweep'}",
+                   f"cache_dir={tmp_path / 'cache'}", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    run_dir = tmp_path / "sweep" / "0_toy"
+    assert (run_dir / "results.csv").is_file() and (run_dir / "recording.rrd").is_file()
+    assert (tmp_path / "sweep" / "report.md").is_file()
+
+
+def test_slurm_launcher_config_composes_to_submitit():
+    register()
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        cfg = compose(config_name="config", overrides=["hydra/launcher=slurm"],
+                      return_hydra_config=True)
+    assert cfg.hydra.launcher._target_.endswith("SlurmLauncher")
+    assert cfg.hydra.launcher.cpus_per_task == 2
+    assert cfg.hydra.job.chdir is False
