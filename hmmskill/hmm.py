@@ -326,6 +326,28 @@ class DiscreteHMM:
         E, lengths, _ = self._flatten(seqs)
         return self._kernel.forward_loglik(E, self.startprob_, self.transmat_, lengths)
 
+    def log_increments(self, sequence: np.ndarray) -> np.ndarray:
+        """``log P(o_t | o_1 .. o_{t-1}, lambda)`` for every t; their sum is ``score``.
+
+        What an online monitor watches: a symbol the model finds unlikely given the past
+        makes the forward score fall sharply at that step. A scaled forward pass over
+        one sequence (a loop over time, vectorized over states: monitors score short
+        live windows, not training sets).
+        """
+        seq = self._as_symbols(sequence)
+        self._check_params()
+        E = _kernels.emission_likelihoods(self.emissionprob_, seq)
+        out = np.empty(len(seq))
+        alpha = self.startprob_ * E[0]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            for t in range(len(seq)):
+                if t:
+                    alpha = (alpha @ self.transmat_) * E[t]
+                c = alpha.sum()
+                out[t] = np.log(c)
+                alpha = alpha / c if c > 0 else alpha
+        return out
+
     def viterbi(self, sequence: np.ndarray) -> tuple[float, np.ndarray]:
         """(log-probability, state path) of the most likely state sequence."""
         seq = self._as_symbols(sequence)

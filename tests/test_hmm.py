@@ -298,3 +298,18 @@ def test_bad_settings_and_hand_set_parameters():
     model.emissionprob_ = [np.full((2, 4), 1 / 4)]
     with pytest.raises(ValueError, match=r"emissionprob_\[0\] has shape \(2, 4\)"):
         model.score(np.array([0, 1]))
+
+
+def test_log_increments_sum_to_the_score_and_flag_an_unlikely_symbol():
+    rng = np.random.default_rng(6)
+    model = random_model(rng, 3, [6], "bakis")
+    model.emissionprob_[0][:, 5] = 1e-6
+    model.emissionprob_[0] /= model.emissionprob_[0].sum(axis=1, keepdims=True)
+    seq = model.sample(60, random_state=2)[0]
+    seq[30] = 5
+    inc = model.log_increments(seq)
+    assert inc.shape == (60,)
+    assert inc.sum() == pytest.approx(model.score(seq), rel=1e-12)
+    assert int(np.argmin(inc)) == 30
+    # Each prefix's score is the running sum.
+    assert inc[:10].sum() == pytest.approx(model.score(seq[:10]), rel=1e-12)

@@ -50,6 +50,9 @@ _MJCF = """
   <compiler angle="radian" autolimits="true"/>
   <option timestep="{timestep}" integrator="implicitfast"/>
   <custom><numeric name="release_angle" data="{release_angle}"/></custom>
+  <!-- Only gripper-unit pairs collide: arm links and the truss are visual, which keeps
+       contacts few and fast. Arm bodies are gravity-compensated as a servoed arm's
+       controller would be; the unit is not, so the gripper carries its weight. -->
   <default>
     <geom contype="0" conaffinity="0" rgba="0.75 0.75 0.78 1"/>
     <joint armature="0.05"/>
@@ -58,6 +61,8 @@ _MJCF = """
   </default>
   <worldbody>
     <light pos="0.3 -1 2" dir="-0.2 0.5 -1"/>
+    <camera name="side" pos="1.3 -1.1 1.0" mode="targetbody" target="unit"/>
+    <camera name="close" pos="0.9 -0.45 0.75" mode="targetbody" target="unit"/>
     <geom name="floor" type="plane" size="2 2 0.1" rgba="0.2 0.25 0.3 1"/>
     <geom name="truss" type="box" pos="0 0 0.40" size="0.05 0.6 0.05" rgba="0.5 0.5 0.55 1"/>
     <geom name="receptacle" type="box" pos="0.55 0 0.15" size="0.12 0.12 0.15" rgba="0.5 0.5 0.55 1"/>
@@ -118,8 +123,8 @@ _MJCF = """
       <body name="screw" pos="0 0 0.186">
         <joint name="screw" axis="0 0 1" limited="false" armature="0.0005" damping="0.01" frictionloss="0.02"/>
         <geom type="cylinder" pos="0 0 0.004" size="0.015 0.004" mass="0.01" rgba="0.6 0.6 0.65 1"/>
-        <geom name="lug_a" type="box" pos="0 0.010 0.020" size="0.012 0.004 0.012" mass="0.005" rgba="0.6 0.6 0.65 1"/>
-        <geom name="lug_b" type="box" pos="0 -0.010 0.020" size="0.012 0.004 0.012" mass="0.005" rgba="0.6 0.6 0.65 1"/>
+        <geom name="lug_a" type="box" pos="0 0.010 0.024" size="0.012 0.004 0.016" mass="0.005" rgba="0.6 0.6 0.65 1"/>
+        <geom name="lug_b" type="box" pos="0 -0.010 0.024" size="0.012 0.004 0.016" mass="0.005" rgba="0.6 0.6 0.65 1"/>
       </body>
     </body>
   </worldbody>
@@ -324,6 +329,41 @@ class Physics(dm_mujoco.Physics):
         self.data.act[ids.arm_act] = q
 
 
+@dataclasses.dataclass(frozen=True)
+class GeomShape:
+    """One geom for drawing the scene: its body (a BODY_NAMES entry, or "world" for the
+    static truss and receptacle), MuJoCo type name, size as MuJoCo gives it (box: half
+    sizes; capsule, cylinder: radius, half-length along local z), pose in the body frame
+    (quaternion wxyz) and colour."""
+
+    body: str
+    kind: str
+    size: tuple
+    pos: tuple
+    quat: tuple
+    rgba: tuple
+
+
+def scene_geometry(params=WorldParams()):
+    """The geoms of the world, for replaying link poses in a 3D viewer (floor omitted)."""
+    model = mujoco.MjModel.from_xml_string(model_xml(params))
+    shapes = []
+    for g in range(model.ngeom):
+        if model.geom_type[g] == mujoco.mjtGeom.mjGEOM_PLANE:
+            continue
+        body_id = model.geom_bodyid[g]
+        body = "world" if body_id == 0 else mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, body_id)
+        shapes.append(GeomShape(
+            body=body, kind=mujoco.mjtGeom(model.geom_type[g]).name.removeprefix("mjGEOM_").lower(),
+            size=_floats(model.geom_size[g]), pos=_floats(model.geom_pos[g]),
+            quat=_floats(model.geom_quat[g]), rgba=_floats(model.geom_rgba[g])))
+    return tuple(shapes)
+
+
+def _floats(values):
+    return tuple(float(v) for v in values)
+
+
 def solve_configuration(model, position, rotation, q_start, q_rest, iterations=400):
     """Joint angles that put the tool at (position, rotation), by iterated DLS IK.
 
@@ -384,9 +424,6 @@ class OruExchange(base.Task):
         self._hold = None
         self._z_ref = None
 
-    def start_position(self):
-        return start_position(self.params)
-
     def initialize_episode(self, physics):
         q0 = start_posture(self.params)
         if self._fixed_rest is None:
@@ -395,7 +432,7 @@ class OruExchange(base.Task):
         else:
             self.rest_posture = self._fixed_rest.copy()
         physics.set_arm_configuration(q0)
-        self._hold = self.start_position()
+        self._hold = start_position(self.params)
         self._z_ref = self._hold[2]
         super().initialize_episode(physics)
 

@@ -261,8 +261,7 @@ class Operator:
             if k == 1 and (phase, "wrong_direction") in self._mistakes:
                 self.mistake_onsets.append(self._sample)
                 yield from self._submovement(
-                    -direction * self._uniform(p.wrong_direction_distance),
-                    speed, onset_at=None)
+                    -direction * self._uniform(p.wrong_direction_distance), speed)
                 yield from self._gap(p.reaction_time)
             remaining = start + direction * fraction * distance - self._z()
             last = overshoot and k == len(waypoints) - 1
