@@ -17,10 +17,11 @@ from hmmskill.worlds.driving.drive import (  # noqa: E402
     DriveLog, ModelDriver, drive, model_features)
 from hmmskill.worlds.driving.drivers import (  # noqa: E402
     Driver, DriverParams, driver_preset, make_driver)
+from hmmskill.worlds.driving.render import render_driver_view  # noqa: E402
 from hmmskill.worlds.driving.road import Road, RoadSpec  # noqa: E402
 
 __all__ = [
     "CarPhysics", "CarSpec", "DriveLog", "Driver", "DriverParams", "DrivingTask",
     "ModelDriver", "Road", "RoadSpec", "TaskSpec", "drive", "driver_preset",
-    "make_driver", "make_environment", "model_features",
+    "make_driver", "make_environment", "model_features", "render_driver_view",
 ]

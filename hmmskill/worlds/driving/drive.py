@@ -10,22 +10,22 @@ step k to the command of the next step, which in this convention is
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
 from hmmskill.worlds.driving.car import CarSpec, TaskSpec, make_environment
 from hmmskill.worlds.driving.road import Road
 
-STATE_NAMES = ("v_xi", "v_eta", "omega")
-
 
 @dataclass
 class DriveLog:
     """A drive as 50 Hz arrays (length n) plus its event counts.
 
-    `preview` is (n, 15, 2): body-frame (forward, left) median points. `off_road_events`
-    counts transitions into the off-road state; `resets` counts put-backs on the road.
+    `preview` is (n, 15, 2): body-frame (forward, left) median points. `off_road[k]`
+    is True when the step that led to row k ended off the road (with resets on, row k
+    then already holds the car put back). `off_road_events` counts transitions into
+    the off-road state; `resets` counts put-backs on the road.
     `wall_time` is the seconds the drive took to simulate, controller included.
     """
 
@@ -49,6 +49,19 @@ class DriveLog:
 
     def __len__(self) -> int:
         return int(self.t.size)
+
+    def to_arrays(self, prefix: str = "") -> dict[str, np.ndarray]:
+        """Every field as a numpy array (for caches and files; no pickle)."""
+        return {prefix + f.name: np.asarray(getattr(self, f.name)) for f in fields(self)}
+
+    @classmethod
+    def from_arrays(cls, arrays: dict[str, np.ndarray], prefix: str = "") -> "DriveLog":
+        """Inverse of `to_arrays`."""
+        values = {f.name: arrays[prefix + f.name] for f in fields(cls)}
+        for name in ("off_road_events", "resets"):
+            values[name] = int(values[name])
+        values["wall_time"] = float(values["wall_time"])
+        return cls(**values)
 
     @property
     def states(self) -> np.ndarray:
@@ -138,7 +151,8 @@ class ModelDriver:
     """A controller that drives with a learned model `model.predict(X) -> (n, 2)`.
 
     It builds, from its own observation history, exactly the feature vector that
-    `model_features` builds from a log. Until enough history exists (the first
+    `model_features` builds from a log, and calls the model's one-row fast path
+    `predict_one(x)` where it has one. Until enough history exists (the first
     steps of a drive) the oldest state and command seen stand in for missing ones;
     before the first command, the observed command is the car's initial zero.
     `features` keeps every vector it built, for checking.
@@ -173,5 +187,7 @@ class ModelDriver:
         x = np.concatenate(states + commands + [np.asarray(observation["preview"]).ravel()])
         if self.keep_features:
             self.features.append(x)
-        delta, pedal = np.asarray(self.model.predict(x[None, :]), dtype=float).reshape(2)
+        predict_one = getattr(self.model, "predict_one", None)
+        y = predict_one(x) if predict_one is not None else self.model.predict(x[None, :])
+        delta, pedal = np.asarray(y, dtype=float).reshape(2)
         return float(delta), float(pedal)

@@ -17,7 +17,9 @@ body-frame preview of the road median, the curvature coming up, and their own mo
   capped at `cruise_speed`.
 - Motor output: Gaussian noise with a standard deviation growing with the size of the
   command (`noise_base + noise_gain * |command|`), then a first-order neuromuscular
-  lag (`steer_lag`, `pedal_lag`).
+  lag (`steer_lag`, `pedal_lag`). With `noise_time` > 0 the noise is slow (an
+  Ornstein-Uhlenbeck process of that correlation time, one per control): a smooth
+  driver's error drifts rather than jitters. With 0 it is drawn afresh for each command.
 
 The styles differ in how commands are issued:
 
@@ -46,8 +48,8 @@ class DriverParams:
     """Every parameter of a synthetic driver (SI units: s, m, rad, N, m/s, m/s^2).
 
     `wheelbase` and `understeer` are the driver's sense of the car in the far-point
-    geometry;
-    `speed_gain` (N per m/s) is the proportional pedal's response to a speed error.
+    geometry; `speed_gain` (N per m/s) is the proportional pedal's response to a
+    speed error; `throttle_max` and `brake_max` bound the pedal (the bang-bang levels).
     """
 
     steering_mode: str = "continuous"
@@ -72,10 +74,11 @@ class DriverParams:
     dead_band: float = 0.006
     correction_time: float = 0.1
     refractory: float = 0.25
-    noise_base_steer: float = 0.002
-    noise_gain_steer: float = 0.05
+    noise_base_steer: float = 0.001
+    noise_gain_steer: float = 0.03
     noise_base_pedal: float = 30.0
     noise_gain_pedal: float = 0.05
+    noise_time: float = 1.0
 
     def __post_init__(self):
         if self.steering_mode not in STEERING_MODES:
@@ -89,7 +92,8 @@ class DriverParams:
                     "correction_time")
         non_negative = ("reaction_delay", "steer_lag", "pedal_lag", "near_gain", "understeer",
                         "speed_hysteresis", "dead_band", "refractory", "noise_base_steer",
-                        "noise_gain_steer", "noise_base_pedal", "noise_gain_pedal")
+                        "noise_gain_steer", "noise_base_pedal", "noise_gain_pedal",
+                        "noise_time")
         for name in positive:
             if not getattr(self, name) > 0:
                 raise ValueError(f"DriverParams.{name} must be > 0, got {getattr(self, name)!r}")
@@ -108,18 +112,19 @@ PRESETS = {
         pedal_lag=0.1,
         far_time=1.2,
         cruise_speed=27.0,
-        a_lat_max=4.0,
+        a_lat_max=3.5,
         decel_plan=3.0,
         throttle_max=4000.0,
         brake_max=6000.0,
         speed_hysteresis=1.5,
-        dead_band=0.008,
+        dead_band=0.004,
         correction_time=0.1,
         refractory=0.3,
         noise_base_steer=0.002,
         noise_gain_steer=0.15,
         noise_base_pedal=100.0,
         noise_gain_pedal=0.1,
+        noise_time=0.0,
     ),
 }
 
@@ -148,7 +153,7 @@ class Driver:
     """A synthetic human driver: a stateful, stochastic controller.
 
     Call `reset(rng)` before a drive, then `driver(observation) -> (delta, pedal)`
-    once per 50 Hz control step.
+    once per control step of `dt` s (the car's control timestep, 50 Hz by default).
     """
 
     def __init__(self, params: DriverParams, dt: float = 0.02):
@@ -162,6 +167,7 @@ class Driver:
         self._seen = collections.deque(maxlen=self._delay_steps + 1)
         self._delta = 0.0
         self._pedal = 0.0
+        self._noise = {"steer": 0.0, "pedal": 0.0}  # unit OU states
         # Intermittent steering: the held wheel angle and the correction in progress.
         self._hold = 0.0
         self._from = 0.0
@@ -190,13 +196,21 @@ class Driver:
         """One step of a first-order lag (forward Euler; a lag under a step passes through)."""
         return state + min(1.0, self.dt / tau) * (command - state) if tau > 0 else command
 
-    def _noisy(self, command, base, gain):
-        return command + self._rng.normal(0.0, base + gain * abs(command))
+    def _noisy(self, command, base, gain, channel):
+        """`command` plus motor noise of standard deviation base + gain * |command|."""
+        tau = self.params.noise_time
+        if tau > 0:
+            a = min(1.0, self.dt / tau)
+            z = (1.0 - a) * self._noise[channel] + math.sqrt(a * (2.0 - a)) * self._rng.normal()
+            self._noise[channel] = z
+        else:
+            z = self._rng.normal()
+        return command + (base + gain * abs(command)) * z
 
     def _steer(self, target: float) -> float:
         p = self.params
         if p.steering_mode == "continuous":
-            return self._noisy(target, p.noise_base_steer, p.noise_gain_steer)
+            return self._noisy(target, p.noise_base_steer, p.noise_gain_steer, "steer")
         self._since_correction += self.dt
         if self._since_correction < p.correction_time:
             frac = self._since_correction / p.correction_time
@@ -205,7 +219,8 @@ class Driver:
             # A ballistic correction: its endpoint is noisy in proportion to its size.
             self._from = self._hold
             step = target - self._hold
-            self._hold = self._hold + self._noisy(step, p.noise_base_steer, p.noise_gain_steer)
+            self._hold = self._hold + self._noisy(step, p.noise_base_steer, p.noise_gain_steer,
+                                                  "steer")
             self._since_correction = 0.0
             return self._from
         return self._hold
@@ -222,13 +237,13 @@ class Driver:
         error = v_target - v
         if p.pedal_mode == "proportional":
             wanted = min(max(p.speed_gain * error, -p.brake_max), p.throttle_max)
-            return self._noisy(wanted, p.noise_base_pedal, p.noise_gain_pedal)
+            return self._noisy(wanted, p.noise_base_pedal, p.noise_gain_pedal, "pedal")
         switch = (self._throttle and error < -p.speed_hysteresis) or (
             not self._throttle and error > p.speed_hysteresis)
         if switch or self._level is None:
             self._throttle = error >= 0 if self._level is None else not self._throttle
             level = p.throttle_max if self._throttle else -p.brake_max
-            self._level = self._noisy(level, p.noise_base_pedal, p.noise_gain_pedal)
+            self._level = self._noisy(level, p.noise_base_pedal, p.noise_gain_pedal, "pedal")
         return self._level
 
 

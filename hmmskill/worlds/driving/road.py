@@ -14,6 +14,7 @@ to the nearest stretch of road is never ambiguous.
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass
 
@@ -58,15 +59,13 @@ class RoadSpec:
                 f"+-max_heading={self.max_heading!r}")
 
 
-def _wrap(angle):
-    """Angle(s) wrapped to [-pi, pi)."""
-    return (np.asarray(angle) + np.pi) % (2 * np.pi) - np.pi
-
-
 class Road:
     """A continuous chain of straight and circular segments with a lane width.
 
     Build one with `Road.from_segments` (hand-made) or `Road.random` (seeded).
+    Segment i has signed curvature `curvatures[i]` and length `lengths[i]` and starts
+    at arc length `segment_s[i]`, position (`segment_x[i]`, `segment_y[i]`) and heading
+    `segment_heading[i]`; index n_segments of those arrays is the road's end.
     """
 
     def __init__(self, curvatures, lengths, lane_width, start=(0.0, 0.0, 0.0)):
@@ -79,26 +78,27 @@ class Road:
         if not lane_width > 0:
             raise ValueError(f"lane_width must be > 0, got {lane_width!r}")
         self.lane_width = float(lane_width)
-        self.curvature_ = k
-        self.length_ = ell
+        self.curvatures = k
+        self.lengths = ell
         n = k.size
-        self.s0_ = np.concatenate([[0.0], np.cumsum(ell)])
-        self.x0_ = np.empty(n + 1)
-        self.y0_ = np.empty(n + 1)
-        self.h0_ = np.empty(n + 1)
-        self.x0_[0], self.y0_[0], self.h0_[0] = start
+        self.segment_s = np.concatenate([[0.0], np.cumsum(ell)])
+        self._starts = self.segment_s.tolist()  # for bisect, much faster than numpy per call
+        self.segment_x = np.empty(n + 1)
+        self.segment_y = np.empty(n + 1)
+        self.segment_heading = np.empty(n + 1)
+        self.segment_x[0], self.segment_y[0], self.segment_heading[0] = start
         for i in range(n):
-            x, y, h = _advance(self.x0_[i], self.y0_[i], self.h0_[i], k[i], ell[i])
-            self.x0_[i + 1], self.y0_[i + 1], self.h0_[i + 1] = x, y, h
+            x, y, h = _advance(self.segment_x[i], self.segment_y[i], self.segment_heading[i], k[i], ell[i])
+            self.segment_x[i + 1], self.segment_y[i + 1], self.segment_heading[i + 1] = x, y, h
 
     @property
     def length(self) -> float:
         """Total arc length of the road (m)."""
-        return float(self.s0_[-1])
+        return float(self.segment_s[-1])
 
     @property
     def n_segments(self) -> int:
-        return int(self.curvature_.size)
+        return int(self.curvatures.size)
 
     @classmethod
     def from_segments(cls, segments, lane_width, start=(0.0, 0.0, 0.0)) -> "Road":
@@ -151,9 +151,9 @@ class Road:
 
     def _locate(self, s):
         s = np.asarray(s, dtype=float)
-        idx = np.clip(np.searchsorted(self.s0_, s, side="right") - 1, 0, self.n_segments - 1)
-        u = s - self.s0_[idx]
-        k = self.curvature_[idx]
+        idx = np.clip(np.searchsorted(self.segment_s, s, side="right") - 1, 0, self.n_segments - 1)
+        u = s - self.segment_s[idx]
+        k = self.curvatures[idx]
         # Beyond either end the road goes on straight along the end tangent.
         before, after = s < 0, s > self.length
         idx_end = np.where(after, self.n_segments, idx)
@@ -164,7 +164,7 @@ class Road:
     def point(self, s):
         """Median position and heading at arc length(s) s: arrays (x, y, heading)."""
         idx, u, k = self._locate(s)
-        x0, y0, h0 = self.x0_[idx], self.y0_[idx], self.h0_[idx]
+        x0, y0, h0 = self.segment_x[idx], self.segment_y[idx], self.segment_heading[idx]
         h = h0 + k * u
         # sin(h0 + k u) - sin(h0) over k, written to stay exact as k -> 0.
         chord = _sinc_len(k, u)
@@ -204,22 +204,28 @@ class Road:
         if s_hint is None:
             candidates = range(self.n_segments)
         else:
-            i = int(np.clip(np.searchsorted(self.s0_, s_hint, side="right") - 1,
-                            0, self.n_segments - 1))
+            i = self._segment_index(s_hint)
             candidates = range(max(0, i - 1), min(self.n_segments, i + 2))
         best = None
         for i in candidates:
             u, offset, dist = _project_segment(
-                x, y, self.x0_[i], self.y0_[i], self.h0_[i],
-                self.curvature_[i], self.length_[i],
+                x, y, self.segment_x[i], self.segment_y[i], self.segment_heading[i],
+                self.curvatures[i], self.lengths[i],
                 open_start=(i == 0), open_end=(i == self.n_segments - 1))
             if best is None or dist < best[2]:
-                best = (self.s0_[i] + u, offset, dist)
+                best = (self.segment_s[i] + u, offset, dist)
         return best[0], best[1]
 
     def heading_error(self, yaw: float, s: float) -> float:
         """Car yaw minus road heading at s, wrapped to [-pi, pi)."""
-        return float(_wrap(yaw - self.point(s)[2]))
+        i = self._segment_index(s)
+        u = min(max(s - self.segment_s[i], 0.0), self.lengths[i])
+        heading = self.segment_heading[i] + self.curvatures[i] * u
+        return (yaw - heading + math.pi) % (2 * math.pi) - math.pi
+
+    def _segment_index(self, s: float) -> int:
+        """Index of the segment holding arc length s (the first or last past the ends)."""
+        return min(max(bisect.bisect_right(self._starts, s) - 1, 0), self.n_segments - 1)
 
     def preview(self, x, y, yaw, s, n_points: int = 15, spacing: float = 5.0):
         """Body-frame (forward, left) coordinates of median points ahead: (n_points, 2).
@@ -246,24 +252,22 @@ def _sinc_len(k, u):
 
 
 def _advance(x, y, h, k, u):
-    chord = float(_sinc_len(np.float64(k), np.float64(u)))
-    mid = h + 0.5 * k * u
-    return x + chord * math.cos(mid), y + chord * math.sin(mid), h + k * u
+    """Pose after u m along a segment of curvature k from pose (x, y, h); scalars only."""
+    half = 0.5 * k * u
+    chord = u if abs(half) < 1e-9 else u * math.sin(half) / half
+    return x + chord * math.cos(h + half), y + chord * math.sin(h + half), h + k * u
 
 
 def _project_segment(x, y, x0, y0, h0, k, length, open_start, open_end):
     """Project (x, y) to one segment: (u along it, signed offset, distance).
 
-    The first and last segments extend without limit past the road's ends, like
-    `Road.point`, so a car just past an end still projects sensibly.
+    The first and last segments extend without limit past the road's ends, along the
+    end tangents like `Road.point`, so a car just past an end still projects sensibly.
     """
-    lo = -math.inf if open_start else 0.0
-    hi = math.inf if open_end else length
     if k == 0.0:
-        c, s = math.cos(h0), math.sin(h0)
-        u = (x - x0) * c + (y - y0) * s
-        u = min(max(u, lo), hi)
-        fx, fy, fh = x0 + u * c, y0 + u * s, h0
+        u = (x - x0) * math.cos(h0) + (y - y0) * math.sin(h0)
+        u = min(max(u, -math.inf if open_start else 0.0), math.inf if open_end else length)
+        fx, fy, fh = _advance(x0, y0, h0, 0.0, u)
     else:
         r = 1.0 / k
         cx, cy = x0 - r * math.sin(h0), y0 + r * math.cos(h0)
@@ -272,16 +276,17 @@ def _project_segment(x, y, x0, y0, h0, k, length, open_start, open_end):
         sweep = abs(k) * length
         # Travelled angle, wrapped into the turn centred on the middle of the arc.
         turn = ((phi - phi0) * math.copysign(1.0, k) - 0.5 * sweep + math.pi) % (2 * math.pi)
-        turn += 0.5 * sweep - math.pi
-        u = min(max(turn / abs(k), 0.0), length)
-        if u == length and open_end and turn / abs(k) > length:
-            # Past the end of a final arc: continue along its end tangent.
-            fx, fy, fh = _advance(x0, y0, h0, k, length)
-            c, s = math.cos(fh), math.sin(fh)
-            extra = (x - fx) * c + (y - fy) * s
-            u = length + max(extra, 0.0)
-            fx, fy = fx + max(extra, 0.0) * c, fy + max(extra, 0.0) * s
+        u = (turn + 0.5 * sweep - math.pi) / abs(k)
+        if u > length and open_end:
+            ex, ey, eh = _advance(x0, y0, h0, k, length)
+            extra = max((x - ex) * math.cos(eh) + (y - ey) * math.sin(eh), 0.0)
+            fx, fy, fh = _advance(ex, ey, eh, 0.0, extra)
+            u = length + extra
+        elif u < 0 and open_start:
+            u = min((x - x0) * math.cos(h0) + (y - y0) * math.sin(h0), 0.0)
+            fx, fy, fh = _advance(x0, y0, h0, 0.0, u)
         else:
+            u = min(max(u, 0.0), length)
             fx, fy, fh = _advance(x0, y0, h0, k, u)
     dx, dy = x - fx, y - fy
     offset = math.cos(fh) * dy - math.sin(fh) * dx

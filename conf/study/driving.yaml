@@ -1,0 +1,39 @@
+# Paper 000, sections 3-4: two synthetic drivers (oliver: sharp, stan: calm), their
+# cascade-network models driving new roads in closed loop, and Table 2 (sigma).
+defaults:
+  - /schema/study@_here_: driving
+  - _self_
+
+name: driving
+drive_minutes: ${scale:10.0,1.0}   # paper: about 10 min (30,000 samples) per subject
+train_samples: ${scale:10000,2000} # paper: 10,000 samples drawn at random
+road: {}                           # RoadSpec overrides (hmmskill/worlds/driving/road.py)
+car: {}                            # CarSpec overrides (hmmskill/worlds/driving/car.py)
+drivers:
+  oliver:
+    preset: oliver                 # DriverParams preset; overrides: {field: value}
+    hidden_units: ${scale:32,4}    # paper: 32 hidden units ...
+    prev_states: 10                # ... and 10 previous states
+  stan:
+    preset: stan
+    hidden_units: ${scale:30,4}    # paper: 30 hidden units, 2 previous states
+    prev_states: 2
+cascade:                           # CascadeNetwork settings (hmmskill/cascade.py)
+  n_candidates: ${scale:8,2}
+  candidate_epochs: ${scale:100,30}
+subsequence: ${scale:100,40}       # symbols per training subsequence (the paper gives none)
+n_boot: ${scale:1000,200}
+encoder:
+  window: 16
+  spectrum: power                  # paper 000: short-time FFT power spectral coefficients
+  fft_mode: onesided
+  layout: joined                   # {delta, P} spectra joined into one vector per window
+  n_levels: ${scale:64,16}         # paper: 64 levels
+hmm:
+  n_states: 5
+  topology: bakis
+  n_iter: ${scale:30,8}
+  floor: 1.0e-4
+figure_seconds: 60
+render_view: true
+record_stride: ${scale:5,10}
