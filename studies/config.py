@@ -11,8 +11,10 @@ as ``${scale:PAPER,SMOKE}``; an override on the command line replaces the pair.
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 import pkgutil
+import typing
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from types import ModuleType
@@ -44,6 +46,42 @@ def require_positive(prefix: str, obj, *names: str) -> None:
     for name in names:
         value = getattr(obj, name)
         require(value > 0, f"{prefix}.{name}", value, "> 0")
+
+
+def mirror(spec: type, key: str, module: str) -> type:
+    """A structured config with the fields, types and defaults of a library dataclass.
+
+    The library's settings classes (``RoadSpec``, ``DriverParams``, ...) are frozen,
+    which Hydra cannot override; the mirror is mutable, typed the same (tuples become
+    lists), and checks itself on conversion by building the library object, so its
+    errors name ``key``. ``build()`` gives the library object.
+    """
+    hints = typing.get_type_hints(spec)
+    fields = []
+    for f in dataclasses.fields(spec):
+        default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
+        if isinstance(default, (tuple, list, dict)):
+            made = dataclasses.field(default_factory=lambda d=default: type(d)(d))
+        else:
+            made = dataclasses.field(default=default)
+        fields.append((f.name, hints[f.name], made))
+
+    def build(self):
+        values = {k: tuple(v) if isinstance(v, list) else v for k, v in asdict(self).items()}
+        return spec(**values)
+
+    def post_init(self):
+        try:
+            build(self)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"{key}: {exc}") from exc
+
+    cls = dataclasses.make_dataclass(
+        f"{spec.__name__}Config", fields,
+        namespace={"build": build, "__post_init__": post_init,
+                   "__doc__": f"Structured config of {spec.__module__}.{spec.__name__}."})
+    cls.__module__ = module
+    return cls
 
 
 @dataclass

@@ -32,17 +32,17 @@ from hmmskill.similarity import (
 from hmmskill.worlds.driving import (
     CarSpec,
     DriveLog,
+    DriverParams,
     ModelDriver,
     Road,
     RoadSpec,
     drive,
-    driver_preset,
     make_driver,
     model_features,
 )
 
 from .app import RunContext
-from .config import EncoderConfig, HMMConfig, require, require_positive
+from .config import EncoderConfig, HMMConfig, mirror, require, require_positive
 
 log = logging.getLogger(__name__)
 
@@ -57,12 +57,19 @@ PAPER_TABLE2 = pd.DataFrame(
 CACHE_VERSION = 1
 
 
+RoadSpecConfig = mirror(RoadSpec, "study.road", __name__)
+CarSpecConfig = mirror(CarSpec, "study.car", __name__)
+DriverParamsConfig = mirror(DriverParams, "study.drivers.*.params", __name__)
+
+
 @dataclass
 class DriverConfig:
-    """One subject: a preset of `hmmskill.worlds.driving.drivers` and its model's size."""
+    """One subject: every parameter of its synthetic driver, and its model's size.
 
-    preset: str = "stan"
-    overrides: Dict[str, Any] = field(default_factory=dict)
+    ``conf/driver/{oliver,stan}.yaml`` hold the two subjects' parameters.
+    """
+
+    params: DriverParamsConfig = field(default_factory=DriverParamsConfig)
     hidden_units: int = 30
     prev_states: int = 2
     prev_commands: int = 1
@@ -73,11 +80,9 @@ class DrivingStudy:
     name: str = "driving"
     drive_minutes: float = 10.0
     train_samples: int = 10_000
-    road: Dict[str, Any] = field(default_factory=dict)
-    car: Dict[str, Any] = field(default_factory=dict)
-    drivers: Dict[str, DriverConfig] = field(default_factory=lambda: {
-        "oliver": DriverConfig("oliver", {}, 32, 10),
-        "stan": DriverConfig("stan", {}, 30, 2)})
+    road: RoadSpecConfig = field(default_factory=RoadSpecConfig)
+    car: CarSpecConfig = field(default_factory=CarSpecConfig)
+    drivers: Dict[str, DriverConfig] = field(default_factory=dict)
     cascade: Dict[str, Any] = field(default_factory=dict)
     subsequence: int = 100
     n_boot: int = 1000
@@ -93,18 +98,11 @@ class DrivingStudy:
                          "n_boot", "figure_seconds", "record_stride")
         require(sorted(self.drivers) == sorted(DRIVERS), "study.drivers",
                 sorted(self.drivers), f"the two subjects {DRIVERS}")
-        for label, build in (("study.road", lambda: RoadSpec(**self.road)),
-                             ("study.car", lambda: CarSpec(**self.car)),
-                             ("study.cascade", lambda: CascadeNetwork(**self.cascade))):
-            try:
-                build()
-            except (TypeError, ValueError) as exc:
-                raise ValueError(f"{label}: {exc}") from exc
+        try:
+            CascadeNetwork(**self.cascade)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"study.cascade: {exc}") from exc
         for name, driver in self.drivers.items():
-            try:
-                driver_preset(driver.preset, **driver.overrides)
-            except (TypeError, ValueError) as exc:
-                raise ValueError(f"study.drivers.{name}: {exc}") from exc
             require_positive(f"study.drivers.{name}", driver, "hidden_units",
                              "prev_commands")
             require(driver.prev_states >= 0, f"study.drivers.{name}.prev_states",
@@ -112,7 +110,7 @@ class DrivingStudy:
 
     @property
     def n_steps(self) -> int:
-        return int(round(self.drive_minutes * 60 / CarSpec(**self.car).control_timestep))
+        return int(round(self.drive_minutes * 60 / self.car.build().control_timestep))
 
 
 SCHEMA = DrivingStudy
@@ -135,18 +133,18 @@ def blueprint() -> rrb.Blueprint:
 # ------------------------------------------------------------------ the four drives
 def _source_drive(study: DrivingStudy, name: str, ctx: RunContext):
     driver = study.drivers[name]
-    params = driver_preset(driver.preset, **driver.overrides)
+    params = driver.params.build()
     road_seed, drive_seed = ctx.seed_for(f"road/{name}"), ctx.seed_for(f"drive/{name}")
-    key = {"version": CACHE_VERSION, "driver": asdict(params), "road": study.road,
-           "car": study.car, "n_steps": study.n_steps, "road_seed": road_seed,
+    key = {"version": CACHE_VERSION, "driver": asdict(params), "road": asdict(study.road),
+           "car": asdict(study.car), "n_steps": study.n_steps, "road_seed": road_seed,
            "drive_seed": drive_seed}
 
     def make():
         log.info("driving: %s drives %.1f min on a random road ...", name,
                  study.drive_minutes)
-        road = Road.random(RoadSpec(**study.road), road_seed)
+        road = Road.random(study.road.build(), road_seed)
         result = drive(road, make_driver(params), study.n_steps, drive_seed,
-                       car=CarSpec(**study.car))
+                       car=study.car.build())
         log.info("driving: %s done in %.1f s wall, %d off-road events", name,
                  result.wall_time, result.off_road_events)
         return result.to_arrays()
@@ -177,9 +175,9 @@ def _model_drive(study: DrivingStudy, name: str, source: DriveLog, source_key: d
         rms = np.sqrt(np.mean((net.predict(X[rows]) - Y[rows]) ** 2, axis=0))
         log.info("driving: %s's model drives %.1f min on a new road ...", name,
                  study.drive_minutes)
-        road = Road.random(RoadSpec(**study.road), road_seed)
+        road = Road.random(study.road.build(), road_seed)
         result = drive(road, ModelDriver(net, driver.prev_states, driver.prev_commands),
-                       study.n_steps, drive_seed, car=CarSpec(**study.car))
+                       study.n_steps, drive_seed, car=study.car.build())
         log.info("driving: %s's model done in %.1f s wall, %d off-road events", name,
                  result.wall_time, result.off_road_events)
         return {**result.to_arrays(), "train_rms": rms, "activations":
@@ -315,8 +313,8 @@ def _driver_view(study: DrivingStudy, ctx: RunContext) -> None:
     from hmmskill.worlds.driving import CarPhysics
     from hmmskill.worlds.driving.render import render_driver_view
 
-    road = Road.random(RoadSpec(**study.road), ctx.seed_for("road/stan"))
-    physics = CarPhysics.from_spec(CarSpec(**study.car))
+    road = Road.random(study.road.build(), ctx.seed_for("road/stan"))
+    physics = CarPhysics.from_spec(study.car.build())
     try:
         s = 150.0
         x, y, heading = road.point(s)
@@ -334,11 +332,11 @@ def _driver_view(study: DrivingStudy, ctx: RunContext) -> None:
 
 def _record(study: DrivingStudy, drives, symbols, ctx: RunContext) -> None:
     stride = study.record_stride
-    car = CarSpec(**study.car)
+    car = study.car.build()
     for index, (name, d) in enumerate(drives.items()):
         # Each drive has its own road; lay them side by side so all four are visible.
         offset = np.array([0.0, 400.0 * index, 0.0])
-        road = Road.random(RoadSpec(**study.road), ctx.seed_for(f"road/{name}"))
+        road = Road.random(study.road.build(), ctx.seed_for(f"road/{name}"))
         median = road.polyline(ds=5.0, s_end=float(d.s.max()) + 100)
         ctx.recording.static(f"world/{name}/road", rr.LineStrips3D(
             [np.c_[median[:, 0], median[:, 1], np.zeros(len(median))] + offset],

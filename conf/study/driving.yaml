@@ -2,20 +2,20 @@
 # cascade-network models driving new roads in closed loop, and Table 2 (sigma).
 defaults:
   - /schema/study@_here_: driving
+  - /driver@drivers.oliver.params: oliver   # conf/driver/oliver.yaml: every parameter
+  - /driver@drivers.stan.params: stan       # conf/driver/stan.yaml
   - _self_
 
 name: driving
 drive_minutes: ${scale:10.0,1.0}   # paper: about 10 min (30,000 samples) per subject
 train_samples: ${scale:10000,2000} # paper: 10,000 samples drawn at random
-road: {}                           # RoadSpec overrides (hmmskill/worlds/driving/road.py)
-car: {}                            # CarSpec overrides (hmmskill/worlds/driving/car.py)
+# study.road.* (RoadSpec) and study.car.* (CarSpec) default to the library's values;
+# override any of them: study.road.lane_width=5 study.car.mass=1200
 drivers:
   oliver:
-    preset: oliver                 # DriverParams preset; overrides: {field: value}
     hidden_units: ${scale:32,4}    # paper: 32 hidden units ...
     prev_states: 10                # ... and 10 previous states
   stan:
-    preset: stan
     hidden_units: ${scale:30,4}    # paper: 30 hidden units, 2 previous states
     prev_states: 2
 cascade:                           # CascadeNetwork settings (hmmskill/cascade.py)

@@ -1,0 +1,108 @@
+"""The driving study (paper 000, Table 2) at smoke scale, and its config checks."""
+
+import os
+import subprocess
+import sys
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from hmmskill.io.recording import read_row_counts
+from hmmskill.worlds.driving import DriveLog, Road, RoadSpec, drive, make_driver
+
+
+def run_app(*args, cwd):
+    env = dict(os.environ, MUJOCO_GL="egl")
+    return subprocess.run([sys.executable, "-m", "studies", *args], cwd=cwd, env=env,
+                          capture_output=True, text=True, timeout=600)
+
+
+@pytest.fixture(scope="module")
+def smoke_run(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("driving")
+    proc = run_app("study=driving", "scale=smoke", f"hydra.run.dir={tmp / 'run'}",
+                   f"cache_dir={tmp / 'cache'}", cwd=tmp)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return tmp / "run"
+
+
+def test_table2_has_unit_diagonal_and_smaller_cross_terms(smoke_run):
+    rows = pd.read_csv(smoke_run / "results.csv", keep_default_na=False).set_index("quantity")
+    value = lambda q: float(rows.loc[q, "reproduced"])  # noqa: E731
+    assert value("sigma/oliver/oliver") == pytest.approx(1.0)
+    assert value("sigma/stan/stan") == pytest.approx(1.0)
+    assert value("sigma/stan/oliver") < 1.0 and value("sigma/oliver/stan") < 1.0
+    for seq in ("oliver", "oliver_model", "stan", "stan_model"):
+        for hmm in ("oliver", "stan"):
+            assert f"sigma/{seq}/{hmm}" in rows.index
+            assert rows.loc[f"sigma/{seq}/{hmm}", "paper"] != ""
+            assert "bootstrap CI" in rows.loc[f"sigma/{seq}/{hmm}", "note"]
+    assert float(rows.loc["sigma/oliver_model/oliver", "paper"]) == 0.487
+    for q in ("symbols/oliver", "rms/stan_model/delta", "offroad/oliver_model",
+              "symmetric/oliver/stan", "finding/styles_far_apart"):
+        assert q in rows.index
+
+
+def test_figures_and_recording(smoke_run):
+    names = {p.name for p in (smoke_run / "figures").glob("*.png")}
+    assert {"table2_heatmap.png", "fig6_oliver_commands.png", "fig7_stan_commands.png",
+            "fig5_driver_view.png"} <= names
+    counts = read_row_counts(smoke_run / "recording.rrd")
+    for name in ("oliver", "oliver_model", "stan", "stan_model"):
+        assert counts[f"/world/{name}/car"] > 10
+        assert counts[f"/signals/{name}/delta"] == counts[f"/signals/{name}/pedal"] > 10
+        assert f"/world/{name}/road" in counts
+    assert "/world/driver_view" in counts
+
+
+def test_a_rerun_reuses_the_cached_drives(smoke_run, tmp_path):
+    cache = smoke_run.parent / "cache"
+    proc = run_app("study=driving", "scale=smoke", "study.render_view=false",
+                   f"hydra.run.dir={tmp_path / 'again'}", f"cache_dir={cache}", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    log = (tmp_path / "again" / "study.log").read_text()
+    assert log.count("cache hit") == 4 and "drives 1.0 min" not in log
+    first = pd.read_csv(smoke_run / "results.csv")
+    again = pd.read_csv(tmp_path / "again" / "results.csv")
+    pd.testing.assert_frame_equal(first, again)
+
+
+def test_drive_log_round_trips_through_arrays():
+    road = Road.random(RoadSpec(length=2000), seed=3)
+    log = drive(road, make_driver("stan"), 200, seed=4)
+    back = DriveLog.from_arrays(log.to_arrays(prefix="x/"), prefix="x/")
+    for name, value in log.to_arrays().items():
+        np.testing.assert_array_equal(np.asarray(getattr(back, name)), value)
+
+
+def test_driver_config_files_hold_the_library_presets():
+    from omegaconf import OmegaConf
+
+    from hmmskill.worlds.driving import driver_preset
+
+    root = Path(__file__).resolve().parents[1] / "conf" / "driver"
+    for name in ("oliver", "stan"):
+        assert OmegaConf.to_container(OmegaConf.load(root / f"{name}.yaml")) == \
+            asdict(driver_preset(name))
+
+
+@pytest.mark.parametrize("override, message", [
+    ("study.drivers.oliver.params.dead_band=-1", "dead_band must be >= 0, got -1.0"),
+    ("study.drivers.oliver.params.steering_mode=wild", "steering_mode"),
+    ("study.road.lane_width=-2", "study.road: "),
+    ("study.drivers.stan.hidden_units=0", "study.drivers.stan.hidden_units must be > 0"),
+    ("study.drivers.stan.params.reaction_time=0.2",
+     "Key 'reaction_time' not in 'DriverParamsConfig'"),
+    ("study.cascade.n_hidden=3", "study.cascade"),
+])
+def test_bad_driver_or_road_config_fails_before_work(tmp_path, override, message):
+    proc = run_app("study=driving", "scale=smoke", override,
+                   f"hydra.run.dir={tmp_path / 'run'}", f"cache_dir={tmp_path / 'cache'}",
+                   cwd=tmp_path)
+    assert proc.returncode != 0
+    assert message in proc.stderr
+    assert not (tmp_path / "cache").exists()
+    assert not (tmp_path / "run" / "results.csv").exists()
