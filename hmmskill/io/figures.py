@@ -30,7 +30,8 @@ def similarity_heatmap(table: pd.DataFrame, title: str, paper: pd.DataFrame | No
     for ax, (label, data) in zip(axes[0], panels):
         values = data.to_numpy(dtype=float)
         im = ax.imshow(np.clip(values, 0, 1.2), cmap="viridis", vmin=0, vmax=1.2)
-        ax.set_xticks(range(data.shape[1]), [f"HMM: {c}" for c in data.columns])
+        ax.set_xticks(range(data.shape[1]), list(data.columns), rotation=30, ha="right")
+        ax.set_xlabel("HMM trained on")
         ax.set_yticks(range(data.shape[0]), list(data.index))
         for (i, j), v in np.ndenumerate(values):
             ax.text(j, i, f"{v:.3f}", ha="center", va="center",

@@ -225,6 +225,7 @@ class CarPhysics(engine.Physics):
         c, s = math.cos(yaw), math.sin(yaw)
         self.data.qpos[:3] = (x, y, yaw)
         self.data.qvel[:3] = (c * v_eta - s * v_xi, s * v_eta + c * v_xi, omega)
+        self.forward()  # so that body and camera positions follow the new pose at once
 
     def tyre_forces(self) -> tuple[float, float, float]:
         """World-frame force (Fx, Fy) and yaw moment on the chassis for the current state."""
