@@ -1,4 +1,13 @@
-"""``python -m studies study=NAME [scale=smoke] [overrides]``; add ``--multirun`` to sweep."""
+"""``python -m studies study=NAME [scale=smoke] [overrides]``; add ``--multirun`` to sweep.
+
+``data.KEY=...`` is short for ``study.data.KEY=...`` (the own-data studies ``validate``
+and ``rank``), and ``data.compare.NAME=...`` adds a named comparison set, so that
+``python -m studies study=validate data.source='demos/*.csv'
+data.compare.policy='rollouts/*.csv'`` reads as a person would write it.
+"""
+
+import re
+import sys
 
 import hydra
 from omegaconf import DictConfig
@@ -6,7 +15,20 @@ from omegaconf import DictConfig
 from studies.app import run_study
 from studies.config import register
 
-register()
+register()  # at import: launchers' worker processes compose configs too
+
+_SHORT = re.compile(r"^(\+{0,2}|~)data\.(compare\.)?")
+
+
+def expand_short_override(arg: str) -> str:
+    """``data.x=1`` -> ``study.data.x=1``; ``data.compare.p=f`` -> ``++study.data.compare.p=f``."""
+    match = _SHORT.match(arg)
+    if match is None:
+        return arg
+    prefix, compare = match.groups()
+    if compare and prefix in ("", "+"):
+        prefix = "++"  # a comparison set is a new key of a dict: add it or replace it
+    return f"{prefix}study.data.{compare or ''}{arg[match.end():]}"
 
 
 @hydra.main(version_base="1.3", config_path="../conf", config_name="config")
@@ -15,4 +37,5 @@ def main(cfg: DictConfig) -> None:
 
 
 if __name__ == "__main__":
+    sys.argv[1:] = [expand_short_override(a) for a in sys.argv[1:]]
     main()

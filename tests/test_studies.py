@@ -194,3 +194,18 @@ def test_slurm_launcher_config_composes_to_submitit():
     assert cfg.hydra.launcher._target_.endswith("SlurmLauncher")
     assert cfg.hydra.launcher.cpus_per_task == 2
     assert cfg.hydra.job.chdir is False
+
+
+@pytest.mark.parametrize("arg, expanded", [
+    ("data.source=demos/*.csv", "study.data.source=demos/*.csv"),
+    ("data.compare.policy=r/*.csv", "++study.data.compare.policy=r/*.csv"),
+    ("+data.compare.policy=r/*.csv", "++study.data.compare.policy=r/*.csv"),
+    ("~data.compare.policy", "~study.data.compare.policy"),
+    ("study.data.source=x", "study.data.source=x"),
+    ("database=1", "database=1"),
+    ("study=validate", "study=validate"),
+])
+def test_short_data_overrides_expand_to_the_study_keys(arg, expanded):
+    from studies.__main__ import expand_short_override
+
+    assert expand_short_override(arg) == expanded

@@ -10,7 +10,7 @@ import dataclasses
 import numpy as np
 
 from hmmskill.worlds.sm2 import arm, ik
-from hmmskill.worlds.sm2.operator import PHASES, QUALITIES, Operator, OperatorParams
+from hmmskill.worlds.sm2.operator import QUALITIES, Operator, OperatorParams
 
 
 @dataclasses.dataclass

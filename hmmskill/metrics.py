@@ -1,0 +1,66 @@
+"""Measures the own-data studies report beside sigma and the forward score.
+
+- ``roc_auc``: how well a score separates good trajectories from the rest (the
+  Mann-Whitney U statistic, ties counted one half), for a ranking against labels.
+- ``free_parameters`` and ``parameter_budget``: paper 000's rule that the HMM's
+  non-zero parameters should stay well below the number of training symbols.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.stats import rankdata
+
+from .hmm import DiscreteHMM
+from .topology import start_mask
+
+
+def roc_auc(scores, positive) -> float:
+    """Area under the ROC curve of ``scores`` for the ``positive`` (boolean) class.
+
+    The probability that a random positive scores above a random negative, a tie
+    counting one half: Mann-Whitney U / (n_pos * n_neg), from average ranks.
+    """
+    scores = np.asarray(scores, dtype=float)
+    positive = np.asarray(positive)
+    if scores.ndim != 1 or positive.shape != scores.shape:
+        raise ValueError(
+            f"scores and positive must be 1-D of one length, got shapes {scores.shape} "
+            f"and {positive.shape}"
+        )
+    if positive.dtype != bool:
+        raise ValueError(f"positive must be boolean, got dtype {positive.dtype}")
+    if not np.isfinite(scores).all():
+        raise ValueError("scores must be finite")
+    n_pos, n_neg = int(positive.sum()), int((~positive).sum())
+    if n_pos == 0 or n_neg == 0:
+        raise ValueError(
+            f"roc_auc needs both classes, got {n_pos} positive and {n_neg} negative"
+        )
+    ranks = rankdata(scores, method="average")
+    u = ranks[positive].sum() - n_pos * (n_pos + 1) / 2
+    return float(u / (n_pos * n_neg))
+
+
+def free_parameters(hmm: DiscreteHMM) -> int:
+    """Free non-zero parameters: start and transition entries the topology allows,
+    less one per row (rows sum to one), plus ``N * (M_r - 1)`` for every stream r."""
+    start = int(start_mask(hmm.n_states, hmm.topology).sum()) - 1
+    transitions = int((hmm.transmat_mask.sum(axis=1) - 1).sum())
+    emissions = sum(hmm.n_states * (m - 1) for m in hmm.alphabet_sizes)
+    return start + transitions + emissions
+
+
+def parameter_budget(n_parameters: int, n_symbols: int,
+                     symbols_per_parameter: float) -> str | None:
+    """A warning when ``n_parameters > n_symbols / symbols_per_parameter``, else None.
+
+    Paper 000 (section 4.1) keeps the HMM's non-zero parameters well below the number
+    of training symbols, or Baum-Welch fits the particular sequences, not the process.
+    """
+    if n_parameters * symbols_per_parameter <= n_symbols:
+        return None
+    return (f"{n_parameters} free HMM parameters for {n_symbols} symbols: fewer than "
+            f"{symbols_per_parameter:g} symbols per parameter (need >= "
+            f"{int(np.ceil(n_parameters * symbols_per_parameter))} symbols, or a smaller "
+            f"codebook or HMM)")

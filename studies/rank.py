@@ -1,0 +1,246 @@
+"""Paper 001 on a user's own files: rank recorded operations by most likely performance.
+
+``python -m studies study=rank study.data.source='operations/*.csv'
+[study.data.labels=FILE 'study.data.good=[smooth]']``
+
+The encoder and a left-right HMM are fitted on all operations; each operation (one
+file, one symbol sequence) is scored with the forward algorithm, total and per symbol,
+and ranked (Figure 8); the score of every operation after each Baum-Welch iteration is
+the training curve (Figure 7). With labels, the AUC of the ranking against them.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, List, Optional
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+import rerun.blueprint as rrb
+
+from hmmskill.io.figures import ranking_plot
+from hmmskill.io.trajectories import Trajectory, TrajectoryError
+from hmmskill.metrics import free_parameters, roc_auc
+
+from .app import RunContext
+from .config import EncoderConfig, HMMConfig, require, require_positive
+from .validate import (
+    SOURCE,
+    DataConfig,
+    budget_note,
+    entity_name,
+    load_sets,
+    record_trajectory,
+    write_table,
+)
+
+log = logging.getLogger(__name__)
+RANK_BY = ("total", "per_symbol")
+LABEL_COLUMNS = ("label", "quality")
+
+
+@dataclass
+class RankData(DataConfig):
+    """The operations, and optionally a CSV of quality labels for them.
+
+    ``labels``: columns ``trajectory`` (the file's stem) and ``label`` or ``quality``;
+    ``good``: the label values (compared as text) that count as good performance.
+    """
+
+    source: Any = "examples/operations"
+    labels: Optional[str] = None
+    good: List[str] = field(default_factory=lambda: ["good"])
+
+    def __post_init__(self):
+        super().__post_init__()
+        require(len(self.good) > 0, "study.data.good", self.good,
+                "a non-empty list of labels")
+
+
+@dataclass
+class RankStudy:
+    """Forward scores and ranking of every operation (paper 001, Figures 7-8)."""
+
+    name: str = "rank"
+    data: RankData = field(default_factory=RankData)
+    encoder: EncoderConfig = field(default_factory=lambda: EncoderConfig(n_levels=32))
+    hmm: HMMConfig = field(default_factory=HMMConfig)
+    rank_by: str = "total"
+    symbols_per_parameter: float = 10.0
+    record_each_end: int = 3
+
+    def __post_init__(self):
+        require(self.rank_by in RANK_BY, "study.rank_by", self.rank_by, f"one of {RANK_BY}")
+        require_positive("study", self, "symbols_per_parameter")
+        require(self.record_each_end >= 0, "study.record_each_end", self.record_each_end,
+                ">= 0")
+
+
+SCHEMA = RankStudy
+
+
+def blueprint() -> rrb.Blueprint:
+    return rrb.Blueprint(rrb.Vertical(
+        rrb.TimeSeriesView(origin="data", name="best and worst operations"),
+        rrb.TimeSeriesView(origin="hmm/window_loglik",
+                           name="log P(window | earlier windows)"),
+        rrb.Horizontal(rrb.TimeSeriesView(origin="hmm/training", name="HMM training"),
+                       rrb.TimeSeriesView(origin="hmm/iteration_score",
+                                          name="score of each operation per iteration")),
+    ))
+
+
+def load_labels(path: str, trajectories: list[Trajectory], good: list[str]) -> pd.DataFrame:
+    """The labelled trajectories' ``label`` (text) and ``good`` (bool), by name; checked.
+
+    Raises ``TrajectoryError`` naming the file for a missing file or column, a repeated
+    or unknown trajectory, or labels that do not give both classes.
+    """
+    file = Path(path)
+    if not file.is_file():
+        raise TrajectoryError(
+            f"{file}: study.data.labels: no such file (cwd: {Path.cwd()})")
+    try:
+        table = pd.read_csv(file, dtype=str, keep_default_na=False, skipinitialspace=True)
+    except (OSError, ValueError) as error:
+        raise TrajectoryError(f"{file}: cannot be read as CSV: {error}") from error
+    column = next((c for c in LABEL_COLUMNS if c in table.columns), None)
+    if "trajectory" not in table.columns or column is None:
+        raise TrajectoryError(
+            f"{file}: needs the columns 'trajectory' and 'label' (or 'quality'); it has "
+            f"{', '.join(map(repr, table.columns))}")
+    repeated = table["trajectory"][table["trajectory"].duplicated()]
+    if len(repeated):
+        raise TrajectoryError(f"{file}: trajectory {repeated.iloc[0]!r} is labelled twice")
+    names = {t.name for t in trajectories}
+    unknown = [n for n in table["trajectory"] if n not in names]
+    if unknown:
+        line = int(table.index[table["trajectory"] == unknown[0]][0]) + 2
+        raise TrajectoryError(
+            f"{file}: line {line} labels {unknown[0]!r}, which is not a file stem of "
+            f"study.data.source ({len(unknown)} such labels)")
+    values = table[column].str.strip()
+    labels = pd.DataFrame({"label": values.to_numpy(),
+                           "good": values.isin(good).to_numpy()}, index=table["trajectory"])
+    if labels.good.all() or not labels.good.any():
+        which = "every" if labels.good.all() else "no"
+        raise TrajectoryError(
+            f"{file}: study.data.good={good} makes {which} "
+            f"labelled trajectory good (the {column!r} values are "
+            f"{', '.join(sorted(set(values)))}); an AUC needs both classes")
+    return labels
+
+
+def run(study: RankStudy, ctx: RunContext) -> None:
+    operations = load_sets(study.data, {SOURCE: study.data.source},
+                           study.encoder.window)[SOURCE]
+    _check_unique_names(operations)
+    labels = None if study.data.labels is None else load_labels(
+        study.data.labels, operations, study.data.good)
+    names = [t.name for t in operations]
+
+    encoder = study.encoder.build(ctx.seed_for("encoder"))
+    symbols = encoder.fit_transform([t.data for t in operations])
+    lengths = np.array([len(s) for s in symbols])
+    hmm = study.hmm.build(encoder.n_symbols_, ctx.seed_for("hmm"))
+    budget = budget_note(hmm, int(lengths.sum()), "HMM of the operations",
+                         study.symbols_per_parameter)
+    curve = []
+    study.hmm.fit(hmm, symbols, callback=lambda k, model: curve.append(
+        model.score_many(symbols)))
+    curve = np.array(curve)  # (iterations, operations): Figure 7
+    total, per_symbol = curve[-1], curve[-1] / lengths
+    key = total if study.rank_by == "total" else per_symbol
+    order = np.argsort(-key, kind="stable")
+    rank = np.empty(len(order), dtype=int)
+    rank[order] = np.arange(1, len(order) + 1)
+
+    ctx.results.add("hmm/free_parameters", free_parameters(hmm), note="; ".join(filter(None, [
+        f"{study.hmm.n_states}-state {study.hmm.topology}, alphabet {encoder.n_symbols_}; "
+        f"{lengths.sum()} training symbols in {len(operations)} operations", budget])))
+    _training(ctx, hmm, curve, names, order)
+    for i, name in enumerate(names):
+        ctx.results.add(f"score/{name}/total", total[i],
+                        note=f"log P(O|lambda), rank {rank[i]} of {len(names)} by "
+                             f"{study.rank_by}; {lengths[i]} symbols")
+        ctx.results.add(f"score/{name}/per_symbol", per_symbol[i],
+                        note="log P(O|lambda) / T")
+    for what, i in (("best", order[0]), ("worst", order[-1])):
+        ctx.results.add(f"ranking/{what}", names[i], note=f"by {study.rank_by}: {key[i]:.4g}")
+    if labels is not None:
+        _auc(ctx, labels, names, total, per_symbol, study)
+
+    table = pd.DataFrame({"rank": rank, "trajectory": names,
+                          "path": [str(t.path) for t in operations],
+                          "samples": [len(t) for t in operations], "symbols": lengths,
+                          "loglik_total": total, "loglik_per_symbol": per_symbol})
+    plot_labels = None
+    if labels is not None:
+        known = labels.reindex(names)
+        table["label"] = known.label.fillna("").to_numpy()
+        table["good"] = known.good.to_numpy()
+        plot_labels = known.label.fillna("(unlabelled)").to_numpy()
+    write_table(ctx, table.sort_values("rank"), "ranking.csv")
+    unit = "log P(O|lambda)" + (" / T" if study.rank_by == "per_symbol" else "")
+    ctx.save_figure(ranking_plot(key, f"Figure 8: every operation's score ({study.rank_by})",
+                                 unit, plot_labels), "fig8_ranking.png")
+    ends = dict.fromkeys([*order[:study.record_each_end],
+                          *order[::-1][:study.record_each_end]])
+    for i in ends:
+        record_trajectory(ctx, f"rank{rank[i]:03d}_{entity_name(names[i])}", operations[i],
+                          hmm.log_increments(symbols[i]), encoder.effective_hop,
+                          study.encoder.window)
+
+
+def _check_unique_names(operations: list[Trajectory]) -> None:
+    """Operations are reported and labelled by file stem, so stems must be unique."""
+    seen: dict[str, Path] = {}
+    for t in operations:
+        if t.name in seen:
+            raise TrajectoryError(
+                f"{t.path}: has the same name {t.name!r} as {seen[t.name]}; operations are "
+                "reported and labelled by file stem, so each must be unique")
+        seen[t.name] = t.path
+
+
+def _training(ctx: RunContext, hmm, curve: np.ndarray, names: list[str], order) -> None:
+    """Figure 7: the training log-likelihood, and each operation's score per iteration."""
+    iterations = np.arange(1, len(curve) + 1)
+    ctx.recording.series("hmm/training/loglik", hmm.history_, timeline="iteration")
+    for i, name in enumerate(names):
+        ctx.recording.series(f"hmm/iteration_score/{entity_name(name)}", curve[:, i],
+                             steps=iterations, timeline="iteration")
+    gain = curve.sum(axis=1) - hmm.history_[0]
+    reached = int(np.argmax(gain >= 0.99 * gain[-1])) + 1
+    ctx.results.add("training/loglik_first", float(hmm.history_[0]),
+                    note="total training log-likelihood under the initial parameters")
+    ctx.results.add("training/loglik_last", float(curve[-1].sum()),
+                    note=f"after {len(curve)} iterations")
+    ctx.results.add("training/iterations_to_99pct", reached, paper="about 6 (Figure 7)",
+                    note="iterations until the summed score gained 99% of its final gain")
+    fig, ax = plt.subplots(figsize=(6, 3.6))
+    ax.plot(iterations, curve, color="0.8", lw=0.6)
+    for i, word in ((order[0], "best"), (order[-1], "worst")):
+        ax.plot(iterations, curve[:, i], "o-", ms=3, label=f"{word}: {names[i]}")
+    ax.set_xlabel("Baum-Welch iteration")
+    ax.set_ylabel("log P(O|lambda)")
+    ax.set_title("Figure 7: each operation's score during training")
+    ax.legend(fontsize=8)
+    ctx.save_figure(fig, "fig7_training.png")
+
+
+def _auc(ctx, labels: pd.DataFrame, names, total, per_symbol, study) -> None:
+    labelled = np.array([n in labels.index for n in names])
+    good = labels.good.reindex(names, fill_value=False).to_numpy(dtype=bool)
+    if not labelled.all():
+        log.warning("%d of %d operations have no label; the AUC leaves them out",
+                    (~labelled).sum(), len(names))
+    for what, score in (("total", total), ("per_symbol", per_symbol)):
+        ranked = " (the ranking's measure)" if what == study.rank_by else ""
+        ctx.results.add(f"auc/{what}", roc_auc(score[labelled], good[labelled]),
+                        paper="smooth on top, sluggish at the bottom (section 5)",
+                        note=f"{good[labelled].sum()} good vs {(~good[labelled]).sum()} "
+                             f"others, labels {study.data.good} as good{ranked}")

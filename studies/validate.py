@@ -1,0 +1,346 @@
+"""Paper 000 on a user's own files: sigma of every comparison set against a source set.
+
+``python -m studies study=validate study.data.source='demos/*.csv'
++study.data.compare.policy='rollouts/*.csv' [+study.data.compare.NAME=SPEC ...]``
+
+The encoder (normalizer, spectra, codebook) and a left-right HMM are fitted on the
+source; every set, the source included, gets sigma (Eq. 7) with a bootstrap interval;
+a set with enough symbols for an HMM of its own also gets the symmetric form and a
+column in the similarity heatmap. Every set is read and checked before any fitting.
+
+The data settings and loading here are shared with ``study=rank``.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+from typing import Any, Dict, List, Optional
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+import rerun.blueprint as rrb
+
+from hmmskill.io.atomic import atomic_path
+from hmmskill.io.figures import similarity_heatmap
+from hmmskill.io.trajectories import Trajectory, TrajectoryError, load_set
+from hmmskill.metrics import free_parameters, parameter_budget
+from hmmskill.similarity import (
+    bootstrap_similarity,
+    similarity,
+    similarity_matrix,
+    split_subsequences,
+    symmetric_similarity,
+)
+
+from .app import RunContext
+from .config import EncoderConfig, HMMConfig, require, require_positive
+
+log = logging.getLogger(__name__)
+SOURCE = "source"
+
+
+def _require_spec(key: str, spec) -> None:
+    ok = isinstance(spec, str) and spec.strip() != "" or (
+        isinstance(spec, (list, tuple)) and len(spec) > 0
+        and all(isinstance(s, str) and s.strip() for s in spec))
+    require(ok, key, spec, "a file, folder or glob, or a non-empty list of them")
+
+
+@dataclass
+class DataConfig:
+    """Which files make a set and how to read them (``hmmskill.io.trajectories``).
+
+    Paths are relative to the current directory. ``columns``: the signals, by name
+    (default: every column but the time column). ``time_column``: split off, checked to
+    be uniformly sampled within ``rate_tolerance``, and the same rate in every set.
+    ``names``: column names for unnamed ``.npy`` / 2-D ``.npz`` arrays. ``skip_short``:
+    skip (with a warning) rather than reject trajectories shorter than one window.
+    """
+
+    source: Any = "examples/demos"
+    columns: Optional[List[str]] = None
+    time_column: Optional[str] = None
+    names: Optional[List[str]] = None
+    rate_tolerance: float = 1e-3
+    skip_short: bool = False
+
+    def __post_init__(self):
+        _require_spec("study.data.source", self.source)
+        require(self.rate_tolerance >= 0, "study.data.rate_tolerance", self.rate_tolerance,
+                ">= 0")
+        for key in ("columns", "names"):
+            value = getattr(self, key)
+            require(value is None or (len(value) > 0 and len(set(value)) == len(value)),
+                    f"study.data.{key}", value, "null or a list of distinct column names")
+        require(self.columns is None or self.time_column not in self.columns,
+                "study.data.columns", self.columns,
+                f"without the time column {self.time_column!r}")
+
+
+@dataclass
+class CompareData(DataConfig):
+    """The source set and any number of named comparison sets (name -> spec)."""
+
+    compare: Dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self):
+        super().__post_init__()
+        for name, spec in self.compare.items():
+            require(name != SOURCE and name.strip() != "" and "/" not in name,
+                    "study.data.compare", name,
+                    f"keyed by names other than {SOURCE!r}, without '/'")
+            _require_spec(f"study.data.compare.{name}", spec)
+
+
+@dataclass
+class ValidateStudy:
+    """Sigma (paper 000, Eq. 7) of user-given trajectory sets against a source set."""
+
+    name: str = "validate"
+    data: CompareData = field(default_factory=CompareData)
+    encoder: EncoderConfig = field(default_factory=lambda: EncoderConfig(
+        spectrum="power", fft_mode="onesided", n_levels=16))
+    hmm: HMMConfig = field(default_factory=HMMConfig)
+    subsequence: Optional[int] = 40   # symbols per HMM sequence; null: whole trajectories
+    n_boot: int = 1000
+    confidence: float = 0.95
+    symbols_per_parameter: float = 10.0
+    heldout: bool = True
+    record_trajectories: int = 5
+
+    def __post_init__(self):
+        require_positive("study", self, "n_boot", "symbols_per_parameter")
+        require(self.subsequence is None or self.subsequence > 0, "study.subsequence",
+                self.subsequence, "null or > 0")
+        require(0 < self.confidence < 1, "study.confidence", self.confidence, "in (0, 1)")
+        require(self.record_trajectories >= 0, "study.record_trajectories",
+                self.record_trajectories, ">= 0")
+
+
+SCHEMA = ValidateStudy
+
+
+def blueprint() -> rrb.Blueprint:
+    return rrb.Blueprint(rrb.Vertical(
+        rrb.TimeSeriesView(origin="data", name="trajectories"),
+        rrb.TimeSeriesView(origin="hmm/window_loglik",
+                           name="log P(window | earlier windows)"),
+        rrb.TimeSeriesView(origin="hmm/training", name="HMM training"),
+    ))
+
+
+# --- shared with study=rank -----------------------------------------------------------
+
+
+def load_sets(data: DataConfig, specs: dict[str, Any], window: int
+              ) -> dict[str, list[Trajectory]]:
+    """Read and check every named set (``specs``: name -> spec) before any fitting.
+
+    The first set fixes the columns (the others must have them, by name) and the sample
+    rate. Trajectories shorter than ``window`` are an error, or skipped with
+    ``study.data.skip_short``; a set left with no window at all is an error.
+    """
+    sets: dict[str, list[Trajectory]] = {}
+    columns = data.columns
+    for name, spec in specs.items():
+        key = "study.data.source" if name == SOURCE else f"study.data.compare.{name}"
+        trajectories = load_set(spec, columns, data.time_column, name=key,
+                                rate_tolerance=data.rate_tolerance, names=data.names)
+        if sets:
+            _check_rate(trajectories, sets[SOURCE][0], data.rate_tolerance)
+        else:
+            columns = list(trajectories[0].columns)
+        sets[name] = _long_enough(trajectories, key, window, data.skip_short)
+        log.info("%s: %d trajectories, %d samples, columns %s", key, len(sets[name]),
+                 sum(len(t) for t in sets[name]), ", ".join(columns))
+    return sets
+
+
+def _check_rate(trajectories: list[Trajectory], first: Trajectory, tolerance: float):
+    if first.sample_rate is None:
+        return
+    for t in trajectories:
+        if abs(t.sample_rate - first.sample_rate) > tolerance * first.sample_rate:
+            raise TrajectoryError(
+                f"{t.path}: samples at {t.sample_rate:.6g} per time unit but the source "
+                f"({first.path}) at {first.sample_rate:.6g}: the sets must share one "
+                f"sample rate (study.data.rate_tolerance {tolerance:g})")
+
+
+def _long_enough(trajectories: list[Trajectory], key: str, window: int, skip: bool):
+    short = [t for t in trajectories if len(t) < window]
+    if short and not skip:
+        t = short[0]
+        raise TrajectoryError(
+            f"{t.path}: has {len(t)} rows, shorter than one window "
+            f"(study.encoder.window={window}); set study.data.skip_short=true to skip "
+            "such files")
+    for t in short:
+        log.warning("%s: skipped, %d rows is shorter than one window (%d)", t.path, len(t),
+                    window)
+    kept = [t for t in trajectories if len(t) >= window]
+    if not kept:
+        raise TrajectoryError(
+            f"{key}: no usable window: all {len(trajectories)} files are shorter than "
+            f"one window (study.encoder.window={window}), e.g. {short[0].path} "
+            f"({len(short[0])} rows)")
+    return kept
+
+
+def budget_note(hmm, n_symbols: int, what: str, per_parameter: float) -> str:
+    """Paper 000's rule as a note ('' when met), also logged as a warning."""
+    warning = parameter_budget(free_parameters(hmm), n_symbols, per_parameter)
+    if warning is None:
+        return ""
+    log.warning("%s: %s", what, warning)
+    return f"WARNING {what}: {warning}"
+
+
+def record_trajectory(ctx: RunContext, entity: str, trajectory: Trajectory,
+                      window_scores: np.ndarray, hop: int, window: int) -> None:
+    """The signals and the per-window score on one ``sample`` timeline, so they line up:
+    a window's score sits at its centre sample."""
+    seconds = None if trajectory.sample_rate is None else 1.0 / trajectory.sample_rate
+    for j, column in enumerate(trajectory.columns):
+        ctx.recording.series(f"data/{entity}/{column}", trajectory.data[:, j],
+                             timeline="sample", seconds_per_step=seconds)
+    centres = np.arange(len(window_scores)) * hop + window // 2
+    ctx.recording.series(f"hmm/window_loglik/{entity}", window_scores, steps=centres,
+                         timeline="sample", seconds_per_step=seconds)
+
+
+def write_table(ctx: RunContext, frame: pd.DataFrame, name: str) -> None:
+    with atomic_path(ctx.output_dir / name) as tmp:
+        frame.to_csv(tmp, index=False)
+    log.info("table: %s", ctx.output_dir / name)
+
+
+# --- the study ------------------------------------------------------------------------
+
+
+def run(study: ValidateStudy, ctx: RunContext) -> None:
+    sets = load_sets(study.data, {SOURCE: study.data.source, **study.data.compare},
+                     study.encoder.window)
+    encoder = study.encoder.build(ctx.seed_for("encoder"))
+    encoder.fit([t.data for t in sets[SOURCE]])
+    symbols = {name: encoder.transform_many([t.data for t in trajectories])
+               for name, trajectories in sets.items()}
+    pieces = {name: [_split(s, study.subsequence) for s in seqs]
+              for name, seqs in symbols.items()}
+    flat = {name: [p for ps in per_trajectory for p in ps]
+            for name, per_trajectory in pieces.items()}
+    counts = {name: sum(len(s) for s in seqs) for name, seqs in symbols.items()}
+
+    hmm = study.hmm.build(encoder.n_symbols_, ctx.seed_for("hmm"))
+    notes = {name: budget_note(hmm, counts[name], f"an HMM trained on set {name!r}",
+                               study.symbols_per_parameter) for name in sets}
+    study.hmm.fit(hmm, flat[SOURCE])
+    ctx.recording.series("hmm/training/loglik", hmm.history_, timeline="iteration")
+    ctx.results.add("hmm/free_parameters", free_parameters(hmm),
+                    note=f"{study.hmm.n_states}-state {study.hmm.topology}, alphabet "
+                         f"{encoder.n_symbols_}; source: {counts[SOURCE]} symbols in "
+                         f"{len(flat[SOURCE])} sequences")
+
+    sigmas = _sigmas(study, ctx, hmm, flat, notes, counts, sets)
+    hmms = {SOURCE: hmm}
+    for name in study.data.compare:
+        if notes[name]:
+            log.warning("symmetric sigma of %r not computed: too few symbols for its own "
+                        "HMM", name)
+            continue
+        own = study.hmm.build(encoder.n_symbols_, ctx.seed_for(f"hmm/{name}"))
+        hmms[name] = study.hmm.fit(own, flat[name])
+        ctx.results.add(f"symmetric/{name}",
+                        symmetric_similarity(hmm, own, flat[SOURCE], flat[name]),
+                        note="sqrt(P_VU P_UV / (P_UU P_VV)) with an HMM trained on each "
+                             "side (the authors' later journal form)")
+    if study.heldout:
+        _heldout(study, ctx, encoder.n_symbols_, pieces[SOURCE])
+    table = similarity_matrix(hmms, flat)
+    ctx.save_figure(similarity_heatmap(table, "sigma: rows compared, columns the HMM's "
+                                              "training set"), "sigma_heatmap.png")
+    ctx.save_figure(_sigma_bars(sigmas, study.confidence), "sigma_bars.png")
+    _per_trajectory(study, ctx, hmm, sets, pieces, flat, encoder.effective_hop)
+
+
+def _split(sequence: np.ndarray, length: int | None) -> list[np.ndarray]:
+    # Every window counts: a trajectory's last, shorter piece is kept.
+    return [sequence] if length is None else split_subsequences(sequence, length, 1)
+
+
+def _sigmas(study, ctx, hmm, flat, notes, counts, sets) -> dict[str, tuple]:
+    sigmas = {}
+    for name, seqs in flat.items():
+        low, high, _ = bootstrap_similarity(
+            hmm, flat[SOURCE], seqs, n_boot=study.n_boot, confidence=study.confidence,
+            random_state=ctx.seed_for(f"boot/{name}"))
+        sigma = similarity(hmm, flat[SOURCE], seqs)
+        sigmas[name] = (sigma, low, high)
+        pct = f"{100 * study.confidence:g}%"
+        note = (f"{pct} bootstrap CI [{low:.3f}, {high:.3f}]; {len(sets[name])} "
+                f"trajectories, {counts[name]} symbols")
+        ctx.results.add(f"sigma/{name}", sigma,
+                        paper="1 (by definition)" if name == SOURCE else None,
+                        note="; ".join(filter(None, [note, notes[name]])))
+        ctx.results.add(f"sigma/{name}/ci_low", low, note=f"{pct} bootstrap")
+        ctx.results.add(f"sigma/{name}/ci_high", high, note=f"{pct} bootstrap")
+        ctx.results.add(f"symbols/{name}", counts[name])
+        log.info("sigma %s = %.3f [%.3f, %.3f]", name, sigma, low, high)
+    return sigmas
+
+
+def _heldout(study, ctx, n_symbols, source_pieces) -> None:
+    """Sigma of half the source files under an HMM trained on the other half: what a
+    comparison exactly as alike as the source's own trajectories would score."""
+    if len(source_pieces) < 2:
+        log.warning("sigma/source_heldout not computed: the source has one trajectory")
+        return
+    train = [p for ps in source_pieces[0::2] for p in ps]
+    test = [p for ps in source_pieces[1::2] for p in ps]
+    half = study.hmm.build(n_symbols, ctx.seed_for("hmm/heldout"))
+    note = budget_note(half, sum(map(len, train)), "HMM of half the source",
+                       study.symbols_per_parameter)
+    study.hmm.fit(half, train)
+    ctx.results.add("sigma/source_heldout", similarity(half, train, test),
+                    note="; ".join(filter(None, [
+                        "HMM trained on the 1st, 3rd, ... source files, the others "
+                        "compared: the noise floor of sigma for this source", note])))
+
+
+def _sigma_bars(sigmas: dict[str, tuple], confidence: float):
+    names = list(sigmas)
+    values = np.array([sigmas[n] for n in names])
+    fig, ax = plt.subplots(figsize=(1.2 * len(names) + 2.5, 3.4))
+    errors = np.abs(values[:, 1:] - values[:, :1]).T
+    ax.bar(names, values[:, 0], yerr=errors, capsize=4, color="tab:blue")
+    ax.axhline(1.0, color="k", lw=0.6)
+    ax.set_ylabel(f"sigma (Eq. 7), {100 * confidence:g}% bootstrap CI")
+    ax.set_title("similarity to the source under the source's HMM")
+    return fig
+
+
+def entity_name(name: str) -> str:
+    """A name as one part of a rerun entity path (no '/', spaces or other specials)."""
+    return "".join(c if c.isalnum() or c in "-_." else "_" for c in name)
+
+
+def _per_trajectory(study, ctx, hmm, sets, pieces, flat, hop) -> None:
+    """Each trajectory's score and sigma (``scores.csv``); recorded with its windows."""
+    source_log = hmm.score_many(flat[SOURCE]).sum() / sum(map(len, flat[SOURCE]))
+    rows = []
+    for name, trajectories in sets.items():
+        for i, (trajectory, parts) in enumerate(zip(trajectories, pieces[name])):
+            scores = np.concatenate([hmm.log_increments(p) for p in parts])
+            n = len(scores)
+            rows.append({"set": name, "trajectory": trajectory.name,
+                         "path": str(trajectory.path), "samples": len(trajectory),
+                         "symbols": n, "loglik": scores.sum(),
+                         "loglik_per_symbol": scores.sum() / n,
+                         "sigma": np.exp(scores.sum() / n - source_log)})
+            if i < study.record_trajectories:
+                entity = f"{entity_name(name)}/{entity_name(trajectory.name)}"
+                record_trajectory(ctx, entity, trajectory, scores, hop,
+                                  study.encoder.window)
+    write_table(ctx, pd.DataFrame(rows), "scores.csv")
