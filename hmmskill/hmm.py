@@ -26,7 +26,7 @@ from .topology import TOPOLOGIES, random_stochastic, start_mask, transition_mask
 FORMAT_NAME = "hmmskill.DiscreteHMM"
 FORMAT_VERSION = 1
 _SUM_TOL = 1e-6
-BACKENDS = ("numba", "numpy")
+BACKENDS = ("numba", "numba_parallel", "numpy")
 
 
 @dataclass
@@ -59,9 +59,10 @@ class DiscreteHMM:
     topology : ``"bakis"`` (left-right, paper 001 Eqs. 5-7) or ``"ergodic"``.
     max_jump : Bakis only: how many states ahead a transition may go (2 in the paper).
     random_state : seed or Generator for the random initial transition matrix.
-    backend : ``"numba"`` (compiled, one sequence per thread; the default) or
-        ``"numpy"`` (chunked scans vectorized across sequences and time, no compiler).
-        Both give the same numbers to round-off; the benchmark study times them.
+    backend : ``"numba"`` (compiled scaled loops, one thread; the default),
+        ``"numba_parallel"`` (the same, sequences on numba's threads) or ``"numpy"``
+        (chunked scans vectorized across sequences and time, no compiler). All give
+        the same numbers to round-off; the benchmark study times them.
 
     Learned (or set by hand): ``startprob_`` (N,), ``transmat_`` (N, N),
     ``emissionprob_`` (list of R arrays (N, M_r)), and after ``fit`` also ``history_``
@@ -99,13 +100,21 @@ class DiscreteHMM:
         if self.backend not in BACKENDS:
             raise ValueError(f"backend must be one of {BACKENDS}, got {self.backend!r}")
 
-    @property
-    def _kernel(self):
-        if self.backend == "numba":
-            from . import _kernels_numba  # imported late: compiling costs a moment
+    def _forward_loglik(self, E, lengths):
+        if self.backend == "numpy":
+            return _kernels.forward_loglik(E, self.startprob_, self.transmat_, lengths)
+        from . import _kernels_numba  # imported late: loading compiled code costs a moment
 
-            return _kernels_numba
-        return _kernels
+        return _kernels_numba.forward_loglik(E, self.startprob_, self.transmat_, lengths,
+                                             parallel=self.backend == "numba_parallel")
+
+    def _posteriors(self, E, lengths):
+        if self.backend == "numpy":
+            return _kernels.posteriors(E, self.startprob_, self.transmat_, lengths)
+        from . import _kernels_numba
+
+        return _kernels_numba.posteriors(E, self.startprob_, self.transmat_, lengths,
+                                         parallel=self.backend == "numba_parallel")
 
     @property
     def alphabet_sizes(self) -> tuple[int, ...]:
@@ -158,7 +167,13 @@ class DiscreteHMM:
                 )
         return arr
 
-    def _as_sequence_list(self, sequences) -> list[np.ndarray]:
+    def _validated(self, sequences) -> tuple[np.ndarray, np.ndarray]:
+        """All sequences as one int64 (sum T, R) array and their lengths, checked.
+
+        The common case (integer arrays of the right shape, symbols in range) is checked
+        on the joined array in one pass; only when something is wrong does each sequence
+        get the slow, precise check that names it.
+        """
         if isinstance(sequences, np.ndarray) or not isinstance(sequences, Sequence):
             raise TypeError(
                 "sequences must be a list of symbol arrays (one per observation sequence); "
@@ -166,7 +181,19 @@ class DiscreteHMM:
             )
         if len(sequences) == 0:
             raise ValueError("sequences is empty")
-        return [self._as_symbols(s, f"sequence {i}") for i, s in enumerate(sequences)]
+        R = self.n_streams
+        arrays = [np.asarray(s) for s in sequences]
+        plain = all(a.dtype.kind in "iu" and a.size and
+                    (a.shape[1:] == (R,) if a.ndim == 2 else (a.ndim == 1 and R == 1))
+                    for a in arrays)
+        if plain:
+            flat = np.concatenate([a.reshape(len(a), R) for a in arrays]).astype(
+                np.int64, copy=False)
+            sizes = np.asarray(self.alphabet_sizes)
+            if flat.min(initial=0) >= 0 and np.all(flat.max(axis=0) < sizes):
+                return flat, np.array([len(a) for a in arrays], dtype=np.int64)
+        checked = [self._as_symbols(a, f"sequence {i}") for i, a in enumerate(arrays)]
+        return np.concatenate(checked), np.array([len(a) for a in checked], dtype=np.int64)
 
     def _check_params(self) -> None:
         """Check hand-set or loaded parameters: shapes, non-negative, rows sum to one."""
@@ -199,17 +226,9 @@ class DiscreteHMM:
         self.emissionprob_ = [c[1] for c in checks[2:]]
 
     # ------------------------------------------------------------------ core passes
-    def _flatten(self, seqs: list[np.ndarray]):
-        lengths = np.array([len(s) for s in seqs], dtype=np.int64)
-        flat = np.concatenate(seqs, axis=0)
+    def _accumulate(self, flat: np.ndarray, lengths: np.ndarray) -> SufficientStats:
         E = _kernels.emission_likelihoods(self.emissionprob_, flat)
-        return E, lengths, flat
-
-    def _accumulate(self, seqs: list[np.ndarray]) -> SufficientStats:
-        E, lengths, flat = self._flatten(seqs)
-        loglik, gamma, xi_sum = self._kernel.posteriors(
-            E, self.startprob_, self.transmat_, lengths
-        )
+        loglik, gamma, xi_sum = self._posteriors(E, lengths)
         impossible = ~np.isfinite(loglik)
         if impossible.any():
             i = int(np.flatnonzero(impossible)[0])
@@ -225,7 +244,8 @@ class DiscreteHMM:
             )
             emit.append(counts)
         return SufficientStats(
-            gamma[np.cumsum(lengths) - lengths].sum(axis=0), xi_sum, emit, float(loglik.sum()), len(seqs)
+            gamma[np.cumsum(lengths) - lengths].sum(axis=0), xi_sum, emit,
+            float(loglik.sum()), len(lengths)
         )
 
     def _maximize(self, stats: SufficientStats, floor: float) -> None:
@@ -249,14 +269,20 @@ class DiscreteHMM:
             emissions.append(B)
         self.emissionprob_ = emissions
 
-    def _initialize(self) -> None:
-        """B uniform (1/M); A uniform random over the allowed transitions (paper 001 5.1)."""
+    def initialize(self) -> "DiscreteHMM":
+        """Set the initial parameters without training; ``fit(init=True)`` starts here.
+
+        B uniform (1/M); A uniform random over the allowed transitions, seeded by
+        ``random_state``; pi = (1, 0, ..., 0) for Bakis, uniform for ergodic
+        (paper 001, section 5.1). Returns self.
+        """
         rng = np.random.default_rng(self.random_state)
         N = self.n_states
         smask = start_mask(N, self.topology)
         self.startprob_ = smask / smask.sum()
         self.transmat_ = random_stochastic(self.transmat_mask, rng)
         self.emissionprob_ = [np.full((N, m), 1.0 / m) for m in self.alphabet_sizes]
+        return self
 
     # ------------------------------------------------------------------ public API
     def fit(
@@ -281,14 +307,14 @@ class DiscreteHMM:
         max_floor = 1.0 / max(self.alphabet_sizes)
         if not (0.0 <= floor < max_floor):
             raise ValueError(f"floor must be in [0, {max_floor:g}), got {floor!r}")
-        seqs = self._as_sequence_list(sequences)
+        flat, lengths = self._validated(sequences)
         if init:
-            self._initialize()
+            self.initialize()
         else:
             self._check_params()
         self.history_ = []
         for k in range(n_iter):
-            stats = self._accumulate(seqs)
+            stats = self._accumulate(flat, lengths)
             self.history_.append(stats.loglik)
             self._maximize(stats, floor)
             if callback is not None:
@@ -306,14 +332,24 @@ class DiscreteHMM:
         arrived (the usual incremental EM). On a fresh model this initializes first, so
         ``partial_fit(all)`` equals ``fit(all, n_iter=1)``. Returns self.
         """
-        seqs = self._as_sequence_list(sequences)
+        flat, lengths = self._validated(sequences)
         if not hasattr(self, "transmat_"):
-            self._initialize()
+            self.initialize()
         self._check_params()
-        stats = self._accumulate(seqs)
+        stats = self._accumulate(flat, lengths)
         self.stats_ = stats if not hasattr(self, "stats_") else self.stats_ + stats
         self._maximize(self.stats_, floor)
         return self
+
+    def expected_counts(self, sequences: Sequence[np.ndarray]) -> SufficientStats:
+        """The E-step alone: expected counts of the sequences under the current model.
+
+        Counts add over sequences, so sets scored apart (on other machines, say) can be
+        summed before one M-step.
+        """
+        flat, lengths = self._validated(sequences)
+        self._check_params()
+        return self._accumulate(flat, lengths)
 
     def score(self, sequence: np.ndarray) -> float:
         """Natural-log P(O | lambda) of one sequence (forward algorithm)."""
@@ -321,10 +357,10 @@ class DiscreteHMM:
 
     def score_many(self, sequences: Sequence[np.ndarray]) -> np.ndarray:
         """Natural-log P(O | lambda) of each sequence, all computed in one batched pass."""
-        seqs = self._as_sequence_list(sequences)
+        flat, lengths = self._validated(sequences)
         self._check_params()
-        E, lengths, _ = self._flatten(seqs)
-        return self._kernel.forward_loglik(E, self.startprob_, self.transmat_, lengths)
+        E = _kernels.emission_likelihoods(self.emissionprob_, flat)
+        return self._forward_loglik(E, lengths)
 
     def log_increments(self, sequence: np.ndarray) -> np.ndarray:
         """``log P(o_t | o_1 .. o_{t-1}, lambda)`` for every t; their sum is ``score``.

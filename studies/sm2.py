@@ -197,16 +197,16 @@ def _data_rows(study: Sm2Study, operations, ctx: RunContext) -> None:
 
 def train(study: Sm2Study, n_symbols, symbols, seed: int):
     """Batch Baum-Welch on all operations; returns the HMM, the score of every operation
-    after each iteration (n_iter, n) and the training log-likelihood after k = 0 ..
-    n_iter updates (the initial model first)."""
-    per_iteration = []
+    under the initial model and after each iteration (n_iter + 1, n), and the training
+    log-likelihood after k = 0 .. n_iter updates (the initial model first)."""
     hmm = study.hmm.build(n_symbols, seed)
+    per_iteration = [hmm.initialize().score_many(symbols)]  # iteration 0: the initial model
     log.info("training a %d-state %s HMM, %d iterations", study.hmm.n_states,
              study.hmm.topology, study.hmm.n_iter)
     study.hmm.fit(hmm, symbols,
                   callback=lambda k, model: per_iteration.append(model.score_many(symbols)))
     per_iteration = np.array(per_iteration)
-    curve = np.append(hmm.history_, per_iteration[-1].sum())
+    curve = per_iteration.sum(axis=1)
     return hmm, per_iteration, curve
 
 
@@ -234,7 +234,7 @@ def _training_results(study, hmm, curve, per_iteration, best, worst, lengths, ct
                          f"{lengths.sum() / n_params:.2f} per parameter (paper 000 asks for "
                          f"well over 1)")
     ctx.recording.series("hmm/training/loglik", curve, timeline="iteration")
-    steps = np.arange(1, len(per_iteration) + 1)
+    steps = np.arange(len(per_iteration))
     for idx, word in ((best, "best"), (worst, "worst")):
         ctx.recording.series(f"hmm/convergence/{word}", per_iteration[:, idx], steps=steps,
                              timeline="iteration")

@@ -10,13 +10,13 @@ from hypothesis import strategies as st
 
 from hmmskill.hmm import DiscreteHMM
 
-BACKENDS = ["numba", "numpy"]
+BACKENDS = ["numba", "numba_parallel", "numpy"]
 
 
 def random_model(rng, n_states, sizes, topology="ergodic", backend="numba"):
     model = DiscreteHMM(n_states, sizes if len(sizes) > 1 else sizes[0], topology,
                         random_state=rng, backend=backend)
-    model._initialize()
+    model.initialize()
     if topology == "ergodic":
         model.startprob_ = rng.dirichlet(np.ones(n_states))
     model.emissionprob_ = [rng.dirichlet(np.ones(m), size=n_states) for m in sizes]
@@ -66,7 +66,7 @@ def test_forward_backward_and_viterbi_match_brute_force(backend, case):
     loglik, gamma, xi, best_logp, best_path = brute_force(model, seq)
 
     assert model.score(seq) == pytest.approx(loglik, rel=1e-10, abs=1e-12)
-    stats = model._accumulate([seq])
+    stats = model.expected_counts([seq])
     assert stats.start == pytest.approx(gamma[0], abs=1e-10)
     assert stats.trans == pytest.approx(xi, abs=1e-10)
     for r, m in enumerate(sizes):
@@ -152,7 +152,7 @@ def test_bakis_zeros_stay_zero_and_history_never_decreases(backend):
 def test_fit_is_seeded_and_initializes_as_the_paper():
     seqs = [np.arange(30) % 8, (np.arange(25) * 3) % 8]
     a = DiscreteHMM(5, 8, random_state=42)
-    a._initialize()
+    a.initialize()
     np.testing.assert_array_equal(a.emissionprob_[0], np.full((5, 8), 1 / 8))
     np.testing.assert_array_equal(a.startprob_, [1, 0, 0, 0, 0])
     mask = a.transmat_mask
@@ -186,7 +186,7 @@ def test_numba_and_numpy_backends_agree_on_long_batches():
     seqs = [np.stack([rng.integers(0, 32, n), rng.integers(0, 8, n)], axis=1)
             for n in (1, 2, 50, 3001, 10_000)]
     np.testing.assert_allclose(a.score_many(seqs), b.score_many(seqs), rtol=1e-11)
-    sa, sb = a._accumulate(seqs), b._accumulate(seqs)
+    sa, sb = a.expected_counts(seqs), b.expected_counts(seqs)
     np.testing.assert_allclose(sa.trans, sb.trans, rtol=1e-9, atol=1e-9)
     for ea, eb in zip(sa.emit, sb.emit):
         np.testing.assert_allclose(ea, eb, rtol=1e-9, atol=1e-9)

@@ -1,0 +1,21 @@
+# Speed, measured side by side in one run: our HMM kernels against hmmlearn, LBG
+# against scikit-learn's KMeans (both optional references), and the simulators.
+defaults:
+  - /schema/study@_here_: benchmark
+  - _self_
+
+name: benchmark
+n_states: 5
+topology: bakis                  # the papers' left-right model (ergodic: all transitions)
+n_symbols: 256
+n_sequences: ${scale:100,20}     # the batch case: many short sequences ...
+sequence_length: 400             # ... of this many symbols
+long_length: ${scale:100000,10000}  # the long case: one sequence
+n_streams: 7                     # paper 001's joint space: one stream per joint
+repeats: ${scale:5,2}            # timings are the median over this many calls
+lbg_vectors: ${scale:35000,4000}
+lbg_dims: 16                     # paper 001: 16 FFT amplitudes per window
+lbg_levels: ${scale:256,64}
+lbg_repeats: ${scale:3,1}
+sim_drive_minutes: ${scale:10.0,0.5}  # simulated driving timed against the clock
+sim_operations: ${scale:10,2}          # SM^2 operations timed against the clock

@@ -1,0 +1,443 @@
+"""Speed, side by side in one run: our HMM kernels, LBG and the simulators.
+
+Our HMM kernels (numba on one thread and on numba's threads, numpy) against hmmlearn's
+``CategoricalHMM`` with the scaling implementation, on the same data from the same
+parameters: one Baum-Welch step and one scoring pass, for many short sequences and for
+one long one, plus the agreement of the log-likelihoods and of the re-estimated
+parameters. An R-stream HMM (seven in paper 001's joint space) against R one-stream
+HMMs. LBG against scikit-learn's ``KMeans`` on vectors with structure (short-time
+spectra of a switching AR process). The simulators add their own timings through
+``SIMULATOR_BENCHMARKS``.
+
+Every time is the median over ``repeats`` calls after one warm-up call, so numba's
+compile (or cache load) time is excluded. hmmlearn and scikit-learn are optional: when
+one is missing, only our own timings are written and the results say how to install it.
+"""
+
+from __future__ import annotations
+
+import importlib
+import logging
+import os
+import time
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import matplotlib.pyplot as plt
+import numpy as np
+import rerun.blueprint as rrb
+from scipy.signal import lfilter
+
+from hmmskill.hmm import DiscreteHMM
+from hmmskill.topology import TOPOLOGIES, random_stochastic, start_mask, transition_mask
+from hmmskill.spectra import short_time_spectra
+from hmmskill.vq import LBG, nearest
+
+from .app import RunContext
+from .config import require, require_positive
+
+log = logging.getLogger(__name__)
+INSTALL_HINT = "pip install hmmlearn scikit-learn (or pip install -e '.[test]')"
+#: Our implementations: the DiscreteHMM backends. ``numba_parallel`` shows what numba's
+#: threads bring, or cost on a busy machine.
+OURS = ("numba", "numba_parallel", "numpy")
+REFERENCES = ("hmmlearn", "kmeans")
+
+
+@dataclass
+class BenchmarkStudy:
+    """Speed of the kernels, LBG and the simulators, side by side with references."""
+
+    name: str = "benchmark"
+    n_states: int = 5
+    topology: str = "bakis"
+    sim_drive_minutes: float = 10.0
+    sim_operations: int = 10
+    n_symbols: int = 256
+    n_sequences: int = 100
+    sequence_length: int = 400
+    long_length: int = 100_000
+    n_streams: int = 7
+    repeats: int = 5
+    lbg_vectors: int = 35_000
+    lbg_dims: int = 16
+    lbg_levels: int = 256
+    lbg_repeats: int = 3
+
+    def __post_init__(self):
+        require_positive("study", self, "n_states", "n_symbols", "n_sequences",
+                         "sequence_length", "long_length", "n_streams", "repeats",
+                         "lbg_vectors", "lbg_dims", "lbg_levels", "lbg_repeats",
+                         "sim_drive_minutes", "sim_operations")
+        require(self.topology in TOPOLOGIES, "study.topology", self.topology,
+                f"one of {TOPOLOGIES}")
+        require(self.sequence_length >= 2, "study.sequence_length", self.sequence_length,
+                ">= 2 (a sequence needs a transition)")
+        require(self.lbg_dims >= 2, "study.lbg_dims", self.lbg_dims,
+                ">= 2 (the spectra's window length)")
+        require(self.lbg_levels <= self.lbg_vectors, "study.lbg_levels", self.lbg_levels,
+                f"<= lbg_vectors ({self.lbg_vectors})")
+
+
+SCHEMA = BenchmarkStudy
+
+
+@dataclass(frozen=True)
+class Timing:
+    """One measured time: ``task`` is what was done (a bar group), ``impl`` who did it."""
+
+    task: str
+    impl: str
+    seconds: float
+    note: str = ""
+
+
+def _driving_speed(study: "BenchmarkStudy", ctx: RunContext) -> list[Timing]:
+    """Simulated driving against the clock (issue: >= 20x faster than real time)."""
+    from hmmskill.worlds.driving import Road, RoadSpec, drive, make_driver
+
+    n_steps = int(round(study.sim_drive_minutes * 60 * 50))
+    road = Road.random(RoadSpec(), ctx.seed_for("bench/road"))
+    log_ = drive(road, make_driver("stan"), n_steps, ctx.seed_for("bench/drive"))
+    simulated = len(log_) / 50.0
+    ctx.results.add("sim/driving/realtime_factor", simulated / log_.wall_time,
+                    note=f"target >= 20; {simulated / 60:.1f} min of driving (MuJoCo car, driver stan, "
+                         f"road queries) in {log_.wall_time:.2f} s on one core")
+    return [Timing("sim/driving", "mujoco", log_.wall_time,
+                   f"{len(log_)} control steps at 50 Hz, 4 physics substeps each")]
+
+
+def _sm2_speed(study: "BenchmarkStudy", ctx: RunContext) -> list[Timing]:
+    """Simulated teleoperated ORU exchanges against the clock."""
+    from hmmskill.worlds.sm2 import OperatorParams
+    from hmmskill.worlds.sm2.record import record_operations
+
+    started = time.perf_counter()
+    operations = record_operations(study.sim_operations, OperatorParams(),
+                                   ctx.seed_for("bench/sm2"))
+    seconds = time.perf_counter() - started
+    simulated = sum(op.duration for op in operations)
+    ctx.results.add("sim/sm2/realtime_factor", simulated / seconds,
+                    note=f"{len(operations)} operations, {simulated:.0f} s of operation "
+                         f"in {seconds:.2f} s (7-DOF arm, IK, operator, 400 Hz physics)")
+    return [Timing("sim/sm2", "mujoco", seconds, f"{len(operations)} operations at 40 Hz")]
+
+
+#: Simulator timings, run after the rest: functions ``(study, ctx) -> list[Timing]``.
+SIMULATOR_BENCHMARKS: tuple[Callable[["BenchmarkStudy", RunContext], list[Timing]], ...] = (
+    _driving_speed, _sm2_speed)
+
+
+def blueprint() -> rrb.Blueprint:
+    return rrb.Blueprint(rrb.TimeSeriesView(origin="benchmark", name="median seconds"))
+
+
+def run(study: BenchmarkStudy, ctx: RunContext) -> None:
+    ctx.results.add("load_average_1min", os.getloadavg()[0],
+                    note=f"at the start, on {os.cpu_count()} cores: other processes slow "
+                         "the threaded timings (numba, KMeans) most")
+    timings = _hmm_benchmarks(study, ctx) + _lbg_benchmark(study, ctx)
+    for bench in SIMULATOR_BENCHMARKS:
+        timings += bench(study, ctx)
+    for t in timings:
+        ctx.results.add(f"{t.task}/{t.impl}_s", t.seconds, note=t.note)
+        ctx.recording.series(f"benchmark/{t.task}/{t.impl}", [t.seconds])
+    _times_figure(timings, ctx)
+
+
+def median_seconds(fn: Callable[[], object], repeats: int, warmup: bool = True):
+    """(median wall time of ``repeats`` calls, the last call's result).
+
+    The warm-up call takes numba's compile (or cache load) out of the timings.
+    """
+    if warmup:
+        fn()
+    times, result = [], None
+    for _ in range(repeats):
+        started = time.perf_counter()
+        result = fn()
+        times.append(time.perf_counter() - started)
+    return float(np.median(times)), result
+
+
+def _reference(module: str, ctx: RunContext) -> bool:
+    """Whether a reference is installed; a results row gives its version or how to install."""
+    try:
+        version = importlib.import_module(module).__version__
+    except ImportError:
+        log.warning("benchmark: %s is not installed, its comparison is skipped: %s",
+                    module, INSTALL_HINT)
+        ctx.results.add(f"reference/{module}", "missing",
+                        note=f"comparison skipped; {INSTALL_HINT}")
+        return False
+    ctx.results.add(f"reference/{module}", version, note="version compared with")
+    return True
+
+
+# ---------------------------------------------------------------------- HMM kernels
+@dataclass(frozen=True)
+class _Params:
+    """The parameters every implementation starts its EM step (or scores) from."""
+
+    startprob: np.ndarray
+    transmat: np.ndarray
+    emissions: list[np.ndarray]
+
+    topology: str
+
+    @classmethod
+    def random(cls, n_states: int, sizes: list[int], rng: np.random.Generator,
+               topology: str = "ergodic"):
+        start = start_mask(n_states, topology)
+        return cls(start / start.sum(),
+                   random_stochastic(transition_mask(n_states, topology), rng),
+                   [rng.dirichlet(np.ones(m), size=n_states) for m in sizes], topology)
+
+    def model(self, backend: str) -> DiscreteHMM:
+        sizes = [B.shape[1] for B in self.emissions]
+        model = DiscreteHMM(len(self.startprob), sizes if len(sizes) > 1 else sizes[0],
+                            self.topology, backend=backend)
+        self.set(model)
+        return model
+
+    def set(self, model) -> None:
+        """Put these parameters into our model or hmmlearn's (one stream)."""
+        model.startprob_, model.transmat_ = self.startprob.copy(), self.transmat.copy()
+        emissions = [B.copy() for B in self.emissions]
+        model.emissionprob_ = emissions if isinstance(model, DiscreteHMM) else emissions[0]
+
+
+@dataclass(frozen=True)
+class _Outcome:
+    """What one implementation took, and computed, for one EM step and one scoring."""
+
+    em_s: float
+    score_s: float
+    em_loglik: float  # total log-likelihood of the E-step
+    score_loglik: float  # total log-likelihood of the scoring pass
+    params: tuple[np.ndarray, ...]  # pi, A and the first stream's B after the EM step
+
+
+def _sequences(study, n_sequences, length, n_streams, ctx, purpose):
+    """Sequences sampled from a random ergodic HMM, and a random start of the study's
+    topology (the papers' Bakis model by default) for every implementation to train."""
+    rng = ctx.rng(purpose)
+    sizes = [study.n_symbols] * n_streams
+    truth = _Params.random(study.n_states, sizes, rng).model("numpy")
+    seqs = [truth.sample(length, random_state=rng)[0] for _ in range(n_sequences)]
+    return seqs, _Params.random(study.n_states, sizes, rng, study.topology)
+
+
+def _hmm_benchmarks(study: BenchmarkStudy, ctx: RunContext) -> list[Timing]:
+    with_hmmlearn = _reference("hmmlearn", ctx)
+    timings = []
+    cases = (("hmm_batch", study.n_sequences, study.sequence_length),
+             ("hmm_long", 1, study.long_length))
+    for case, n_sequences, length in cases:
+        seqs, start = _sequences(study, n_sequences, length, 1, ctx, f"bench/{case}")
+        log.info("benchmark %s: %d sequence(s) of %d symbols, %d states, %d symbols",
+                 case, n_sequences, length, study.n_states, study.n_symbols)
+        outcomes = {impl: _run_ours(seqs, start, study.repeats, impl) for impl in OURS}
+        if with_hmmlearn:
+            outcomes["hmmlearn"] = _run_hmmlearn(seqs, start, study.repeats)
+        timings += _compare(case, outcomes, study.repeats, ctx)
+    return timings + _streams(study, ctx)
+
+
+def _run_ours(seqs, start: _Params, repeats: int, impl: str) -> _Outcome:
+    model = start.model(impl)
+
+    def em_step():
+        start.set(model)
+        return model.fit(seqs, n_iter=1, floor=0.0, init=False)
+
+    em_s, fitted = median_seconds(em_step, repeats)
+    params = (fitted.startprob_, fitted.transmat_, fitted.emissionprob_[0])
+    start.set(model)
+    score_s, loglik = median_seconds(lambda: model.score_many(seqs), repeats)
+    return _Outcome(em_s, score_s, float(fitted.history_[0]), float(np.sum(loglik)), params)
+
+
+def _run_hmmlearn(seqs, start: _Params, repeats: int) -> _Outcome:
+    """hmmlearn's CategoricalHMM from the same parameters, one EM step as PITFALLS says."""
+    from hmmlearn.hmm import CategoricalHMM
+
+    X = np.concatenate(seqs)[:, None]
+    lengths = [len(s) for s in seqs]
+    model = CategoricalHMM(len(start.startprob), n_features=start.emissions[0].shape[1],
+                           init_params="", params="ste", implementation="scaling",
+                           n_iter=1, tol=-np.inf)
+
+    def em_step():
+        start.set(model)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # one step never "converges"
+            return model.fit(X, lengths)
+
+    em_s, fitted = median_seconds(em_step, repeats)
+    params = (fitted.startprob_, fitted.transmat_, fitted.emissionprob_)
+    em_loglik = float(fitted.monitor_.history[0])
+    start.set(model)
+    score_s, loglik = median_seconds(lambda: model.score(X, lengths), repeats)
+    return _Outcome(em_s, score_s, em_loglik, float(loglik), params)
+
+
+def _compare(case: str, outcomes: dict[str, _Outcome], repeats: int,
+             ctx: RunContext) -> list[Timing]:
+    """Timings of every implementation; speed and agreement of ours against hmmlearn."""
+    notes = {"em_step": "one Baum-Welch step (input checks, E-step, M-step) from the same "
+                        "parameters, no floor",
+             "score": "log-likelihood of every sequence (forward pass)"}
+    timings = []
+    for impl, out in outcomes.items():
+        log.info("benchmark %s %s: EM step %.4f s, score %.4f s", case, impl, out.em_s,
+                 out.score_s)
+        for task, seconds in (("em_step", out.em_s), ("score", out.score_s)):
+            timings.append(Timing(f"{case}/{task}", impl, seconds,
+                                  f"{notes[task]}; median of {repeats} after a warm-up "
+                                  "call (numba compile time excluded)"))
+    ref = outcomes.get("hmmlearn")
+    if ref is None:
+        return timings
+    for impl in OURS:
+        out = outcomes[impl]
+        for task, theirs, mine in (("em_step", ref.em_s, out.em_s),
+                                   ("score", ref.score_s, out.score_s)):
+            ctx.results.add(f"{case}/{task}/speedup_{impl}", theirs / mine,
+                            note=f"hmmlearn CategoricalHMM(implementation='scaling') time / "
+                                 f"our {impl} time (target >= 2)")
+            log.info("benchmark %s %s: %s is %.2fx as fast as hmmlearn", case, task, impl,
+                     theirs / mine)
+        for task, theirs, mine in (("em_step", ref.em_loglik, out.em_loglik),
+                                   ("score", ref.score_loglik, out.score_loglik)):
+            rel = abs(mine - theirs) / abs(theirs)
+            ctx.results.add(f"{case}/loglik_rel_diff/{task}_{impl}", rel,
+                            note=f"|ours - hmmlearn| / |hmmlearn| of the total log-likelihood "
+                                 f"({theirs:.6f}), {task.replace('_', ' ')}")
+            log.info("benchmark %s %s %s: log-likelihoods differ by %.2e (relative)", case,
+                     impl, task, rel)
+        diff = max(float(np.max(np.abs(a - b))) for a, b in zip(out.params, ref.params))
+        ctx.results.add(f"{case}/em_params_max_abs_diff/{impl}", diff,
+                        note="largest |ours - hmmlearn| over pi, A and B after the EM step")
+        log.info("benchmark %s %s: EM parameters differ by at most %.2e", case, impl, diff)
+    return timings
+
+
+def _streams(study: BenchmarkStudy, ctx: RunContext) -> list[Timing]:
+    """An R-stream HMM (paper 001, Eq. 10) against R times a one-stream HMM."""
+    R = study.n_streams
+    seqs, start = _sequences(study, study.n_sequences, study.sequence_length, R, ctx,
+                             "bench/streams")
+    one = _Params(start.startprob, start.transmat, start.emissions[:1], start.topology)
+    first = [s[:, 0] for s in seqs]
+    log.info("benchmark hmm_streams: %d streams of %d symbols, %d x %d", R, study.n_symbols,
+             study.n_sequences, study.sequence_length)
+    note = (f"{R} streams of {study.n_symbols} symbols, {study.n_sequences} sequences of "
+            f"{study.sequence_length}; median of {study.repeats} after a warm-up")
+    timings = []
+    for impl in OURS:
+        multi = _run_ours(seqs, start, study.repeats, impl)
+        single = _run_ours(first, one, study.repeats, impl)
+        log.info("benchmark hmm_streams %s: EM step %.4f s (one stream %.4f s), score "
+                 "%.4f s (one stream %.4f s)", impl, multi.em_s, single.em_s, multi.score_s,
+                 single.score_s)
+        for task, multi_s, single_s in (("em_step", multi.em_s, single.em_s),
+                                        ("score", multi.score_s, single.score_s)):
+            timings += [Timing(f"hmm_streams/{task}", impl, multi_s, note),
+                        Timing(f"hmm_streams/{task}", f"{impl}_1stream_x{R}", R * single_s,
+                               f"{R} times the time of stream 0 alone")]
+            ctx.results.add(f"hmm_streams/{task}/ratio_{impl}", R * single_s / multi_s,
+                            note=f"{R} x one-stream time / {R}-stream time, {impl}: "
+                                 "what one multi-stream HMM saves over R separate ones")
+    return timings
+
+
+# ---------------------------------------------------------------------- LBG
+def structured_vectors(n: int, dims: int, rng: np.random.Generator) -> np.ndarray:
+    """n short-time amplitude spectra (dims bins) of a switching AR(2) process.
+
+    Segments of 100-2000 samples, each from one of six resonances (pole radius
+    0.85-0.98 at six frequencies), so the vectors cluster as a real signal's do.
+    """
+    hop = dims // 2
+    total = (n - 1) * hop + dims
+    angles = np.linspace(0.1, 0.9, 6) * np.pi
+    radii = rng.uniform(0.85, 0.98, size=6)
+    parts, length = [], 0
+    while length < total:
+        k = rng.integers(6)
+        seg = int(rng.integers(100, 2000))
+        a = [1.0, -2 * radii[k] * np.cos(angles[k]), radii[k] ** 2]
+        parts.append(lfilter([1.0], a, rng.standard_normal(seg)))
+        length += seg
+    x = np.concatenate(parts)[:total, None]
+    spectra = short_time_spectra(x, window=dims, hop=hop, spectrum="amplitude",
+                                 fft_mode="twosided")
+    return spectra.reshape(n, dims)
+
+
+def _lbg_benchmark(study: BenchmarkStudy, ctx: RunContext) -> list[Timing]:
+    with_sklearn = _reference("sklearn", ctx)
+    X = structured_vectors(study.lbg_vectors, study.lbg_dims, ctx.rng("bench/lbg_data"))
+    task = f"lbg/{study.lbg_levels}_levels"
+    note = (f"{study.lbg_vectors} vectors of {study.lbg_dims} dims (spectra of a switching "
+            f"AR(2) process); median of {study.lbg_repeats} fits")
+    seed = ctx.seed_for("bench/lbg")
+    lbg_s, lbg = median_seconds(lambda: LBG(study.lbg_levels, random_state=seed).fit(X),
+                                study.lbg_repeats, warmup=False)
+    lbg_d = float(nearest(X, lbg.codebook_)[1].mean())
+    ctx.results.add(f"{task}/lbg_distortion", lbg_d, note="mean squared distance to the "
+                    "nearest codeword")
+    log.info("benchmark LBG: %.3f s, distortion %.5g", lbg_s, lbg_d)
+    timings = [Timing(task, "lbg", lbg_s, note)]
+    if not with_sklearn:
+        return timings
+    from sklearn.cluster import KMeans
+
+    km_s, km = median_seconds(
+        lambda: KMeans(study.lbg_levels, n_init=1, random_state=seed).fit(X),
+        study.lbg_repeats, warmup=False)
+    km_d = float(nearest(X, km.cluster_centers_)[1].mean())
+    ctx.results.add(f"{task}/kmeans_distortion", km_d, note="mean squared distance to the "
+                    "nearest centre, KMeans(n_init=1), k-means++ initialization")
+    ctx.results.add(f"{task}/distortion_ratio", lbg_d / km_d,
+                    note="LBG distortion / KMeans distortion (below 1: LBG's codebook is better)")
+    ctx.results.add(f"{task}/speedup", km_s / lbg_s,
+                    note="KMeans time / LBG time (KMeans uses every core, LBG one)")
+    log.info("benchmark KMeans: %.3f s, distortion %.5g; LBG/KMeans distortion %.3f, "
+             "time ratio %.2f", km_s, km_d, lbg_d / km_d, km_s / lbg_s)
+    return timings + [Timing(task, "kmeans", km_s, note)]
+
+
+# ---------------------------------------------------------------------- figure
+def _times_figure(timings: list[Timing], ctx: RunContext) -> None:
+    """Grouped bars, log seconds: a group per task, a colour per implementation.
+
+    The references are grey; R times a one-stream time is hatched in its backend's colour.
+    """
+    tasks = list(dict.fromkeys(t.task for t in timings))
+    bases = list(dict.fromkeys(_base(t.impl) for t in timings if t.impl not in REFERENCES))
+    colours = dict(zip(bases, plt.get_cmap("tab10").colors * (1 + len(bases) // 10)))
+    fig, ax = plt.subplots(figsize=(max(6.0, 1.3 * len(tasks)), 4.2))
+    labelled = set()
+    for g, task in enumerate(tasks):
+        group = [t for t in timings if t.task == task]
+        width = 0.8 / len(group)
+        for k, t in enumerate(group):
+            ax.bar(g - 0.4 + width * (k + 0.5), t.seconds, width,
+                   color="0.45" if t.impl in REFERENCES else colours[_base(t.impl)],
+                   hatch="//" if t.impl != _base(t.impl) else None, edgecolor="white",
+                   label=None if t.impl in labelled else t.impl)
+            labelled.add(t.impl)
+    ax.set_yscale("log")
+    ax.set_xticks(range(len(tasks)), tasks, rotation=30, ha="right", fontsize=8)
+    ax.set_ylabel("median seconds")
+    ax.set_title("Benchmark: ours against hmmlearn and scikit-learn (grey)")
+    ax.legend(fontsize=7, ncol=2)
+    ctx.save_figure(fig, "benchmark_times.png")
+
+
+def _base(impl: str) -> str:
+    """The implementation behind a derived timing ("numba_1stream_x7" -> "numba")."""
+    return impl.split("_1stream_x")[0]
