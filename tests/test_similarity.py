@@ -17,7 +17,7 @@ from hmmskill.similarity import (
 def make_hmm(seed, n_symbols=8):
     rng = np.random.default_rng(seed)
     model = DiscreteHMM(3, n_symbols, "ergodic", random_state=rng)
-    model._initialize()
+    model.initialize()
     model.emissionprob_ = [rng.dirichlet(np.full(n_symbols, 0.3), size=3)]
     return model
 
