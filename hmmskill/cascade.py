@@ -18,6 +18,17 @@ uses a simpler sound alternative):
 - output weights are solved in closed form by ridge regression on
   ``[inputs, hidden outputs, 1]`` (the bias is not penalised).
 
+The ridge matters most when the network is a controller run in closed loop on its own
+previous outputs (paper 000's driver models take the previous command as an input).
+Least squares then puts a weight of about one, often slightly more, on the previous
+command, because that input also carries what the inputs miss (the driver's reaction
+delay, slow motor noise, road beyond the preview): the one-step error is tiny, but the
+model barely corrects itself and drifts once it drives. A ridge of a few 1e-3 shrinks
+that weight below one and leaves the preview and the current state to do the work.
+In scratch runs of the driving study (10 min, 30/32 units, three seeds), 3e-3 took the
+models from 0-54 off-road events, or a standstill, to 0-2 events at 0.93-1.03 times
+their driver's mean speed (see ``ridge`` below).
+
 Inputs and outputs are standardised inside ``fit``; the scaling is folded into the
 weights for ``predict_one``, the per-step fast path of a closed-loop simulation.
 """
@@ -173,6 +184,8 @@ class CascadeNetwork:
       it, because gradient ascent only refines the frequency or width it starts near
       (a sine started slow never finds a fast oscillation).
     - ``ridge``: ridge penalty per sample on the output weights (standardised units).
+      The default 1e-6 only keeps the solve well conditioned; for a model that runs in
+      closed loop on its own previous outputs use about 3e-3 (see the module notes).
     - ``random_state``: seed or ``numpy.random.Generator``; same seed, same network.
 
     Learned attributes (set by :meth:`fit`): ``units_`` (list of :class:`CascadeUnit`),

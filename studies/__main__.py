@@ -6,8 +6,15 @@ and ``rank``), and ``data.compare.NAME=...`` adds a named comparison set, so tha
 data.compare.policy='rollouts/*.csv'`` reads as a person would write it.
 """
 
+import os
 import re
 import sys
+
+# One BLAS/OpenMP thread per study process, set before numpy loads: the same config and
+# seed then give the same numbers whether a job runs alone or beside others (a
+# launcher's workers get one thread each), and sweeps parallelize across jobs.
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
 
 import hydra
 from omegaconf import DictConfig

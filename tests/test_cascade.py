@@ -172,3 +172,47 @@ def test_bad_inputs_raise_clear_errors(sin_square_net):
 def test_bad_settings_name_the_field(kwargs, field):
     with pytest.raises(ValueError, match=field):
         CascadeNetwork(**kwargs)
+
+
+def test_ridge_is_the_documented_penalty_on_standardised_weights():
+    rng = np.random.default_rng(10)
+    X = rng.normal(loc=2.0, scale=[1.0, 5.0, 0.2], size=(400, 3))
+    y = X @ np.array([0.5, -0.1, 3.0]) + rng.normal(scale=0.3, size=400)
+    ridge = 0.05
+    net = CascadeNetwork(n_hidden=0, ridge=ridge).fit(X, y)
+    xs = (X - X.mean(axis=0)) / X.std(axis=0)
+    ys = (y - y.mean()) / y.std()
+    design = np.hstack([xs, np.ones((400, 1))])
+    gram = design.T @ design + np.diag([ridge * 400] * 3 + [0.0])  # bias unpenalised
+    expected = np.linalg.solve(gram, design.T @ ys)
+    np.testing.assert_allclose(net.output_weights_[:, 0], expected[:3], rtol=1e-9)
+    np.testing.assert_allclose(net.output_bias_, expected[3:], atol=1e-12)
+
+
+def _lagged_with_hidden_drift(n, seed):
+    """y(k) = 0.9 y(k-1) + 0.1 u(k) + d(k), d a slow drift the inputs (y(k-1), u(k)) miss.
+
+    The closed-loop controller's situation in miniature: least squares lets y(k-1)
+    stand in for the drift and puts more than the true 0.9 on it.
+    """
+    rng = np.random.default_rng(seed)
+    u, e = rng.normal(size=n), rng.normal(size=n)
+    y, d = np.zeros(n), np.zeros(n)
+    for k in range(1, n):
+        d[k] = 0.995 * d[k - 1] + 0.01 * e[k]
+        y[k] = 0.9 * y[k - 1] + 0.1 * u[k] + d[k]
+    return np.column_stack([y[:-1], u[1:]]), y[1:]
+
+
+def test_ridge_shrinks_the_weight_on_the_previous_output():
+    X, y = _lagged_with_hidden_drift(3000, seed=0)
+
+    def lag_weight_and_rms(ridge):
+        net = CascadeNetwork(n_hidden=0, ridge=ridge).fit(X, y)
+        weight = net.output_weights_[0, 0] * net.y_scale_[0] / net.x_scale_[0]
+        return weight, net.history_[-1]
+
+    (w0, rms0), (w1, rms1), (w2, rms2) = (lag_weight_and_rms(r) for r in (1e-6, 1e-3, 1e-2))
+    assert w0 > 0.95  # biased towards "repeat the previous output"
+    assert w0 > w1 > w2
+    assert rms0 <= rms1 <= rms2  # the price: a slightly larger one-step error

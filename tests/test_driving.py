@@ -5,9 +5,20 @@ import math
 import numpy as np
 import pytest
 
+from hmmskill.cascade import CascadeNetwork
 from hmmskill.worlds.driving import (
-    CarSpec, DriverParams, ModelDriver, Road, RoadSpec, TaskSpec, drive, driver_preset,
-    make_driver, make_environment, model_features)
+    CarSpec,
+    DriverParams,
+    ModelDriver,
+    Road,
+    RoadSpec,
+    TaskSpec,
+    drive,
+    driver_preset,
+    make_driver,
+    make_environment,
+    model_features,
+)
 
 SMOKE_STEPS = 3000  # 60 s of driving at 50 Hz
 
@@ -287,6 +298,23 @@ def test_model_features_rejects_bad_history(road):
         model_features(log, -1)
     with pytest.raises(ValueError, match="too short"):
         model_features(log, 10)
+
+
+def test_cascade_model_with_ridge_drives_a_new_road_like_its_driver():
+    # The closed loop of paper 000 in small: Stan's cascade model, trained on 2 min,
+    # drives 1 min of an unseen road. With the ridge recommended for closed-loop use
+    # it keeps to the road near Stan's speed; with the default ridge (1e-6) the same
+    # model brakes to a standstill (measured), its pedal drifting with no restoring force.
+    spec = RoadSpec(length=4000.0)
+    source = drive(Road.random(spec, 1), make_driver("stan"), 6000, seed=101)
+    X, Y = model_features(source, 2)
+    net = CascadeNetwork(n_hidden=4, n_candidates=2, candidate_epochs=30, ridge=3e-3,
+                         random_state=1).fit(X, Y)
+    model = drive(Road.random(spec, 51), ModelDriver(net, 2), 3000, seed=201)
+    assert len(model) == 3000
+    assert model.off_road_events <= 1
+    speed, source_speed = model.v_eta[500:].mean(), source.v_eta[500:].mean()
+    assert 0.8 * source_speed < speed < 1.2 * source_speed
 
 
 # --- rendering -------------------------------------------------------------------------------

@@ -21,6 +21,8 @@ drivers:
 cascade:                           # CascadeNetwork settings (hmmskill/cascade.py)
   n_candidates: ${scale:8,2}
   candidate_epochs: ${scale:100,30}
+  ridge: 3.0e-3                    # closed-loop regularizer: at the library's 1e-6 the
+                                   # models repeat their last command and drift (cascade.py)
 subsequence: ${scale:100,40}       # symbols per training subsequence (the paper gives none)
 n_boot: ${scale:1000,200}
 encoder:
