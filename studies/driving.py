@@ -36,6 +36,7 @@ from hmmskill.worlds.driving import (
     ModelDriver,
     Road,
     RoadSpec,
+    TaskSpec,
     drive,
     make_driver,
     model_features,
@@ -52,13 +53,14 @@ SEQUENCES = ("oliver", "oliver_model", "stan", "stan_model")
 PAPER_TABLE2 = pd.DataFrame(
     [[1.000, 0.000], [0.487, 0.001], [0.052, 1.000], [0.022, 0.911]],
     index=list(SEQUENCES), columns=list(DRIVERS))
-#: Version of the simulation code whose outputs the cache holds; bump it when the
-#: worlds change what they produce.
-CACHE_VERSION = 1
+#: Version of the code whose outputs the cache holds (simulation, training, model choice);
+#: bump it when any of them changes what it produces.
+CACHE_VERSION = 2
 
 
 RoadSpecConfig = mirror(RoadSpec, "study.road", __name__)
 CarSpecConfig = mirror(CarSpec, "study.car", __name__)
+TaskSpecConfig = mirror(TaskSpec, "study.task", __name__)
 DriverParamsConfig = mirror(DriverParams, "study.drivers.*.params", __name__)
 
 
@@ -82,8 +84,11 @@ class DrivingStudy:
     train_samples: int = 10_000
     road: RoadSpecConfig = field(default_factory=RoadSpecConfig)
     car: CarSpecConfig = field(default_factory=CarSpecConfig)
+    task: TaskSpecConfig = field(default_factory=TaskSpecConfig)
     drivers: Dict[str, DriverConfig] = field(default_factory=dict)
     cascade: Dict[str, Any] = field(default_factory=dict)
+    model_candidates: int = 3
+    validation_minutes: float = 10.0
     subsequence: int = 100
     n_boot: int = 1000
     encoder: EncoderConfig = field(default_factory=lambda: EncoderConfig(
@@ -95,6 +100,7 @@ class DrivingStudy:
 
     def __post_init__(self):
         require_positive("study", self, "drive_minutes", "train_samples", "subsequence",
+                         "model_candidates", "validation_minutes",
                          "n_boot", "figure_seconds", "record_stride")
         require(sorted(self.drivers) == sorted(DRIVERS), "study.drivers",
                 sorted(self.drivers), f"the two subjects {DRIVERS}")
@@ -136,7 +142,7 @@ def _source_drive(study: DrivingStudy, name: str, ctx: RunContext):
     params = driver.params.build()
     road_seed, drive_seed = ctx.seed_for(f"road/{name}"), ctx.seed_for(f"drive/{name}")
     key = {"version": CACHE_VERSION, "driver": asdict(params), "road": asdict(study.road),
-           "car": asdict(study.car), "n_steps": study.n_steps, "road_seed": road_seed,
+           "car": asdict(study.car), "task": asdict(study.task), "n_steps": study.n_steps, "road_seed": road_seed,
            "drive_seed": drive_seed}
 
     def make():
@@ -144,7 +150,7 @@ def _source_drive(study: DrivingStudy, name: str, ctx: RunContext):
                  study.drive_minutes)
         road = Road.random(study.road.build(), road_seed)
         result = drive(road, make_driver(params), study.n_steps, drive_seed,
-                       car=study.car.build())
+                       car=study.car.build(), task=study.task.build())
         log.info("driving: %s done in %.1f s wall, %d off-road events", name,
                  result.wall_time, result.off_road_events)
         return result.to_arrays()
@@ -154,35 +160,63 @@ def _source_drive(study: DrivingStudy, name: str, ctx: RunContext):
 
 def _model_drive(study: DrivingStudy, name: str, source: DriveLog, source_key: dict,
                  ctx: RunContext):
-    """Train the cascade network on the source and let it drive a new road."""
+    """Train cascade networks on the source, keep the one that drives, test it.
+
+    The paper chose its models' sizes "so that the model keeps to the road"; here each
+    of ``model_candidates`` networks (different seeds, same settings) first drives a
+    validation road, and the best drives the test road: first one that moves (mean
+    speed at least half its driver's: a car that stops never leaves the road), then the
+    fewest lane departures, then the mean speed closest to its driver's. Neither sigma
+    nor any HMM takes part in the choice.
+    """
     driver = study.drivers[name]
     road_seed = ctx.seed_for(f"road/{name}_model")
+    validation_seed = ctx.seed_for(f"road/{name}_validation")
     drive_seed = ctx.seed_for(f"drive/{name}_model")
     sample_seed = ctx.seed_for(f"samples/{name}")
-    net_seed = ctx.seed_for(f"cascade/{name}")
+    net_seeds = [ctx.seed_for(f"cascade/{name}/{k}") for k in range(study.model_candidates)]
     key = {"version": CACHE_VERSION, "source": source_key, "model": asdict(driver),
            "cascade": study.cascade, "train_samples": study.train_samples,
-           "seeds": [road_seed, drive_seed, sample_seed, net_seed]}
+           "validation_minutes": study.validation_minutes,
+           "seeds": [road_seed, validation_seed, drive_seed, sample_seed, *net_seeds]}
+    car, task = study.car.build(), study.task.build()
 
     def make():
         X, Y = model_features(source, driver.prev_states, driver.prev_commands)
         rng = np.random.default_rng(sample_seed)
         rows = rng.choice(len(X), size=min(study.train_samples, len(X)), replace=False)
-        log.info("driving: training %s's cascade network (%d units, %d inputs, "
-                 "%d samples) ...", name, driver.hidden_units, X.shape[1], rows.size)
-        net = CascadeNetwork(n_hidden=driver.hidden_units, random_state=net_seed,
-                             **study.cascade).fit(X[rows], Y[rows])
+        validation_road = Road.random(study.road.build(), validation_seed)
+        n_validation = int(round(study.validation_minutes * 60 / car.control_timestep))
+        candidates = []
+        for k, seed in enumerate(net_seeds):
+            log.info("driving: training %s's cascade network %d/%d (%d units, %d inputs, "
+                     "%d samples) ...", name, k + 1, len(net_seeds), driver.hidden_units,
+                     X.shape[1], rows.size)
+            net = CascadeNetwork(n_hidden=driver.hidden_units, random_state=seed,
+                                 **study.cascade).fit(X[rows], Y[rows])
+            trial = drive(validation_road, ModelDriver(net, driver.prev_states,
+                                                       driver.prev_commands),
+                          n_validation, drive_seed, car=car, task=task)
+            speed_ratio = trial.v_eta.mean() / source.v_eta.mean()
+            log.info("driving: candidate %d drives the validation road: %d off-road "
+                     "events, speed %.2f of %s's", k + 1, trial.off_road_events,
+                     speed_ratio, name)
+            candidates.append((speed_ratio < 0.5, trial.off_road_events,
+                               abs(speed_ratio - 1), k, net, speed_ratio))
+        *_, chosen, net, _ = min(candidates, key=lambda c: c[:4])
         rms = np.sqrt(np.mean((net.predict(X[rows]) - Y[rows]) ** 2, axis=0))
-        log.info("driving: %s's model drives %.1f min on a new road ...", name,
-                 study.drive_minutes)
+        log.info("driving: %s's model (candidate %d) drives %.1f min on a new road ...",
+                 name, chosen + 1, study.drive_minutes)
         road = Road.random(study.road.build(), road_seed)
         result = drive(road, ModelDriver(net, driver.prev_states, driver.prev_commands),
-                       study.n_steps, drive_seed, car=study.car.build())
+                       study.n_steps, drive_seed, car=car, task=task)
         log.info("driving: %s's model done in %.1f s wall, %d off-road events", name,
                  result.wall_time, result.off_road_events)
         return {**result.to_arrays(), "train_rms": rms, "activations":
                 np.array(net.activations_), "history": np.asarray(net.history_),
-                "n_inputs": np.array(X.shape[1])}
+                "n_inputs": np.array(X.shape[1]), "chosen": np.array(chosen),
+                "validation": np.array([[c[1], c[5]] for c in
+                                        sorted(candidates, key=lambda c: c[3])])}
 
     arrays = ctx.cache.get_or_make("driving_model", key, make)
     return DriveLog.from_arrays(arrays), arrays
@@ -257,6 +291,15 @@ def _report_drives(study, drives, models, symbols, ctx: RunContext) -> None:
         ctx.results.add(f"rms/{name}_model/pedal", float(rms[1]),
                         note="training RMS of P(k+1) in N")
         activations = pd.Series(models[name]["activations"]).value_counts().to_dict()
+        validation = models[name]["validation"]
+        chosen = int(models[name]["chosen"])
+        ctx.results.add(f"cascade/{name}_model/chosen_candidate", chosen + 1,
+                        note="of " + ", ".join(
+                            f"#{k + 1}: {int(ev)} off-road, speed {ratio:.2f}x"
+                            for k, (ev, ratio) in enumerate(validation))
+                             + f" on a {study.validation_minutes:g}-min validation road "
+                               "(moving at >= half the driver's speed, then fewest "
+                               "departures, then speed closest to the driver's)")
         ctx.results.add(f"cascade/{name}_model/hidden_units",
                         len(models[name]["activations"]),
                         paper=study.drivers[name].hidden_units,

@@ -9,8 +9,13 @@ defaults:
 name: driving
 drive_minutes: ${scale:10.0,1.0}   # paper: about 10 min (30,000 samples) per subject
 train_samples: ${scale:10000,2000} # paper: 10,000 samples drawn at random
-# study.road.* (RoadSpec) and study.car.* (CarSpec) default to the library's values;
-# override any of them: study.road.lane_width=5 study.car.mass=1200
+# study.road.* (RoadSpec), study.car.* (CarSpec) and study.task.* (TaskSpec) default to
+# the library's values; override any of them: study.road.lane_width=5 study.car.mass=1200
+task:
+  start_speed: [0.0, 1.0]          # every drive starts from rest, as a subject's does: the
+                                   # models then see slow driving too (started at 12-16 m/s,
+                                   # they had no data below ~10 m/s and some braked to a
+                                   # standstill they could not leave)
 drivers:
   oliver:
     hidden_units: ${scale:32,4}    # paper: 32 hidden units ...
@@ -23,6 +28,8 @@ cascade:                           # CascadeNetwork settings (hmmskill/cascade.p
   candidate_epochs: ${scale:100,30}
   ridge: 3.0e-3                    # closed-loop regularizer: at the library's 1e-6 the
                                    # models repeat their last command and drift (cascade.py)
+model_candidates: ${scale:3,2}     # networks trained per driver (seeds); the one that keeps
+validation_minutes: ${scale:10.0,0.5} # to the road best on a validation road drives the test
 subsequence: ${scale:100,40}       # symbols per training subsequence (the paper gives none)
 n_boot: ${scale:1000,200}
 encoder:
