@@ -30,7 +30,12 @@ def _cell(value) -> str:
 
 def _job_dirs(sweep_dir: Path) -> list[Path]:
     jobs = [d for d in sweep_dir.iterdir() if (d / ".hydra" / "config.yaml").is_file()]
-    return sorted(jobs, key=lambda d: (len(d.name), d.name))
+    # Hydra numbers a sweep's jobs: "<num>_<study>"; order by that number.
+    def number(d: Path):
+        head = d.name.split("_", 1)[0]
+        return (int(head), d.name) if head.isdigit() else (float("inf"), d.name)
+
+    return sorted(jobs, key=number)
 
 
 def _section(job: Path, sweep_dir: Path) -> list[str]:
