@@ -49,9 +49,12 @@ def _sum_logs(scale, t0, t1):
 
 @njit(cache=True)
 def _sequence_loglik(E, t0, t1, pi, A, band, a, b, scale):
-    """Scaled forward pass over E[t0:t1]; a, b are scratch (N,), scale scratch (T,).
+    """Forward pass over E[t0:t1]; a, b are scratch (N,); ``scale`` is unused here.
 
-    ``band`` (see ``_band``) limits each sum to the transitions that can be non-zero.
+    Scoring needs only the total, so the forward vector is rescaled only when its sum
+    leaves 1e-150..1e150 (its log is added then), not at every step: the same
+    Rabiner scaling, done about once per hundred steps. ``band`` (see ``_band``)
+    limits each sum to the transitions that can be non-zero.
     """
     N = pi.size
     c = 0.0
@@ -60,9 +63,10 @@ def _sequence_loglik(E, t0, t1, pi, A, band, a, b, scale):
         c += a[i]
     if c <= 0.0:
         return -np.inf
-    scale[t0] = c
+    ll = np.log(c)
+    r = 1.0 / c
     for i in range(N):
-        a[i] /= c
+        a[i] *= r
     for t in range(t0 + 1, t1):
         c = 0.0
         for j in range(N):
@@ -73,11 +77,18 @@ def _sequence_loglik(E, t0, t1, pi, A, band, a, b, scale):
             c += b[j]
         if c <= 0.0:
             return -np.inf
-        scale[t] = c
-        r = 1.0 / c
-        for j in range(N):
-            a[j] = b[j] * r
-    return _sum_logs(scale, t0, t1)
+        if c < 1.0 / _PRODUCT_BOUND or c > _PRODUCT_BOUND:
+            ll += np.log(c)
+            r = 1.0 / c
+            for j in range(N):
+                a[j] = b[j] * r
+        else:
+            for j in range(N):
+                a[j] = b[j]
+    c = 0.0
+    for j in range(N):
+        c += a[j]
+    return ll + np.log(c)
 
 
 @njit(cache=True)
