@@ -19,7 +19,8 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 import hydra
 from omegaconf import DictConfig
 
-from studies.app import run_study
+from hmmskill.io.trajectories import TrajectoryError
+from studies.app import InputError, run_study
 from studies.config import register
 
 register()  # at import: launchers' worker processes compose configs too
@@ -40,7 +41,12 @@ def expand_short_override(arg: str) -> str:
 
 @hydra.main(version_base="1.3", config_path="../conf", config_name="config")
 def main(cfg: DictConfig) -> None:
-    run_study(cfg)
+    try:
+        run_study(cfg)
+    except (InputError, TrajectoryError) as exc:
+        # A user's mistake, not a bug: one clear line, no traceback, exit status 1.
+        print(f"error: {exc}", file=sys.stderr)
+        raise SystemExit(1) from None
 
 
 if __name__ == "__main__":

@@ -59,10 +59,17 @@ def _stable_int(text: str) -> int:
     return int.from_bytes(hashlib.sha256(text.encode()).digest()[:4], "little")
 
 
+class InputError(ValueError):
+    """Bad settings or bad data, found before any work: the message says what and where."""
+
+
 def resolve(cfg: DictConfig):
-    """The typed, checked study settings; raises before any work on a bad config."""
+    """The typed, checked study settings; raises InputError before any work."""
     OmegaConf.resolve(cfg)
-    return OmegaConf.to_object(cfg.study), OmegaConf.to_object(cfg.scale)
+    try:
+        return OmegaConf.to_object(cfg.study), OmegaConf.to_object(cfg.scale)
+    except ValueError as exc:  # a schema's __post_init__ check, naming the key
+        raise InputError(str(exc)) from exc
 
 
 def run_study(cfg: DictConfig) -> Path:

@@ -209,3 +209,11 @@ def test_short_data_overrides_expand_to_the_study_keys(arg, expanded):
     from studies.__main__ import expand_short_override
 
     assert expand_short_override(arg) == expanded
+
+
+def test_a_users_mistake_is_one_line_without_a_traceback(tmp_path):
+    proc = run_app("study=toy", "scale=smoke", "study.n_runs=-3",
+                   f"hydra.run.dir={tmp_path / 'run'}", cwd=tmp_path)
+    assert proc.returncode == 1
+    assert "error: study.n_runs must be > 0, got -3" in proc.stderr
+    assert "Traceback" not in proc.stderr
