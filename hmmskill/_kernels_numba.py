@@ -201,14 +201,13 @@ def _band(trans: np.ndarray) -> np.ndarray:
     training, so skipping them changes no number; for Bakis with jumps of 2 it halves
     the work of every step. An ergodic model's band is everything.
     """
+    nonzero = trans != 0
     N = trans.shape[0]
     band = np.zeros((4, N), dtype=np.int64)
-    for axis, (lo, hi) in ((0, (0, 1)), (1, (2, 3))):
-        nonzero = trans != 0 if axis else (trans != 0).T
-        for k in range(N):
-            idx = np.flatnonzero(nonzero[k])
-            if idx.size:
-                band[lo, k], band[hi, k] = idx[0], idx[-1] + 1
+    for lo, hi, mask in ((0, 1, nonzero.T), (2, 3, nonzero)):  # by column, then by row
+        some = mask.any(axis=1)
+        band[lo] = np.where(some, mask.argmax(axis=1), 0)
+        band[hi] = np.where(some, N - mask[:, ::-1].argmax(axis=1), 0)
     return band
 
 

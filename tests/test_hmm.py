@@ -313,3 +313,18 @@ def test_log_increments_sum_to_the_score_and_flag_an_unlikely_symbol():
     assert int(np.argmin(inc)) == 30
     # Each prefix's score is the running sum.
     assert inc[:10].sum() == pytest.approx(model.score(seq[:10]), rel=1e-12)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_arbitrary_zero_patterns_match_brute_force(backend):
+    """The compiled kernels skip transitions outside each row's and column's band."""
+    rng = np.random.default_rng(12)
+    model = random_model(rng, 3, [4], "ergodic", backend)
+    model.transmat_ = np.array([[0.0, 0.0, 1.0], [0.6, 0.4, 0.0], [0.0, 0.7, 0.3]])
+    model.startprob_ = np.array([0.2, 0.0, 0.8])
+    for seed in range(5):
+        seq = np.random.default_rng(seed).integers(0, 4, size=(5, 1))
+        loglik, gamma, xi, _, _ = brute_force(model, seq)
+        assert model.score(seq) == pytest.approx(loglik, rel=1e-10)
+        stats = model.expected_counts([seq])
+        assert stats.trans == pytest.approx(xi, abs=1e-10)
