@@ -370,25 +370,39 @@ def score_monitor(alarm_ends, onsets, tolerance_samples):
     return hits.any(axis=1), delays, int((~hits.any(axis=0)).sum())
 
 
-def _monitor(study, hmm, encoder, symbols, operations, ctx):
-    """Flag windows whose log P(o_t | past) falls below a label-free threshold."""
-    increments = [hmm.log_increments(s) for s in symbols]
-    threshold = float(np.quantile(np.concatenate(increments), study.monitor_quantile))
-    flags = [inc < threshold for inc in increments]
-    window, hop = encoder.window, encoder.effective_hop
-    fs = operations[0].sample_rate
-    tolerance = int(round(study.monitor_tolerance * fs))
+def _evaluate_monitor(increments, operations, threshold, window, hop, tolerance):
+    """Detections, delays (samples) and false alarms per quality at one threshold."""
     detected, delays, false_alarms = [], [], {q: [] for q in sm2.QUALITIES}
-    near_mistake = []
-    for op, flag in zip(operations, flags):
-        all_ends = window_end_samples(len(flag), window, hop)
-        gap = all_ends[None, :] - np.asarray(op.mistake_onsets)[:, None]
-        near_mistake.append(((gap >= 0) & (gap <= tolerance)).any(axis=0))
-        hit, delay, false = score_monitor(all_ends[_alarms(flag)], op.mistake_onsets,
+    for op, inc in zip(operations, increments):
+        ends = window_end_samples(len(inc), window, hop)
+        hit, delay, false = score_monitor(ends[_alarms(inc < threshold)], op.mistake_onsets,
                                           tolerance)
         detected.extend(hit)
         delays.extend(delay)
         false_alarms[op.quality].append(false)
+    return detected, delays, false_alarms
+
+
+#: Threshold quantiles swept for the monitor's operating curve.
+CURVE_QUANTILES = (0.005, 0.01, 0.02, 0.05, 0.1, 0.2)
+
+
+def _monitor(study, hmm, encoder, symbols, operations, ctx):
+    """Flag windows whose log P(o_t | past) falls below a label-free threshold."""
+    increments = [hmm.log_increments(s) for s in symbols]
+    pooled = np.concatenate(increments)
+    threshold = float(np.quantile(pooled, study.monitor_quantile))
+    flags = [inc < threshold for inc in increments]
+    window, hop = encoder.window, encoder.effective_hop
+    fs = operations[0].sample_rate
+    tolerance = int(round(study.monitor_tolerance * fs))
+    detected, delays, false_alarms = _evaluate_monitor(increments, operations, threshold,
+                                                       window, hop, tolerance)
+    near_mistake = []
+    for op, inc in zip(operations, increments):
+        gap = (window_end_samples(len(inc), window, hop)[None, :]
+               - np.asarray(op.mistake_onsets)[:, None])
+        near_mistake.append(((gap >= 0) & (gap <= tolerance)).any(axis=0))
     minutes = sum(op.duration for op in operations) / 60
     ctx.results.add("monitor/threshold", threshold,
                     note=f"the {study.monitor_quantile:g} quantile of log P(o_t | past) over "
@@ -417,8 +431,37 @@ def _monitor(study, hmm, encoder, symbols, operations, ctx):
                     note="threshold-free: P(a window ending within the tolerance after a "
                          "mistake's onset has a lower log P(o_t | past) than any other "
                          "window); 0.5 is chance")
+    curve = []
+    for q in CURVE_QUANTILES:
+        hits, _, false = _evaluate_monitor(increments, operations,
+                                           float(np.quantile(pooled, q)), window, hop,
+                                           tolerance)
+        curve.append((q, float(np.mean(hits)) if hits else float("nan"),
+                      sum(map(sum, false.values())) / minutes))
+        ctx.results.add(f"monitor/curve/quantile_{q:g}", curve[-1][1],
+                        note=f"detection rate at the {q:g} quantile threshold; "
+                             f"{curve[-1][2]:.2f} false alarms per minute")
+    _monitor_curve_figure(study, curve, ctx)
     _monitor_figure(study, encoder, operations, increments, flags, threshold, ctx)
     return increments, flags
+
+
+def _monitor_curve_figure(study, curve, ctx):
+    """Detection rate against false alarms as the label-free threshold moves."""
+    q, hit, false = (np.array(c) for c in zip(*curve))
+    fig, ax = plt.subplots(figsize=(5.5, 3.6))
+    ax.plot(false, hit, "o-")
+    for qi, x, y in zip(q, false, hit):
+        ax.annotate(f"{qi:g}", (x, y), xytext=(4, -10), textcoords="offset points",
+                    fontsize=7)
+    ax.set_xlabel("false alarms per minute")
+    ax.set_ylabel("planted mistakes detected")
+    ax.set_ylim(0, 1)
+    ax.set_title(f"Mistake monitor ({study.SPACE}): threshold quantile swept")
+    ctx.save_figure(fig, "monitor_operating_curve.png")
+
+
+
 
 
 def _monitor_figure(study, encoder, operations, increments, flags, threshold, ctx):

@@ -137,7 +137,8 @@ def test_study_writes_scores_results_figures_and_recording(runs, space):
     figures = {p.name for p in (folder / "figures").glob("*.png")}
     assert figures == {f"fig7_convergence_{space}.png",
                        f"fig{FIGURES[space]}_scores_{space}.png", "fig4_5_typical.png",
-                       "online_convergence.png", "monitor_example.png"}
+                       "online_convergence.png", "monitor_example.png",
+                       "monitor_operating_curve.png"}
     recording = folder / "recording.rrd"
     assert recording.stat().st_size < 5e6
     counts = read_row_counts(recording)
