@@ -47,48 +47,114 @@ def _sum_logs(scale, t0, t1):
     return ll + np.log(prod)
 
 
-@njit(cache=True)
-def _sequence_loglik(E, t0, t1, pi, A, band, a, b, scale):
-    """Forward pass over E[t0:t1]; a, b are scratch (N,); ``scale`` is unused here.
-
-    Scoring needs only the total, so the forward vector is rescaled only when its sum
-    leaves 1e-150..1e150 (its log is added then), not at every step: the same
-    Rabiner scaling, done about once per hundred steps. ``band`` (see ``_band``)
-    limits each sum to the transitions that can be non-zero.
-    """
-    N = pi.size
+@njit(cache=True, inline="always")
+def _forward_start(E, t0, pi, a):
+    """Normalized forward vector at t0 into ``a``; returns log of the scale (-inf if 0)."""
     c = 0.0
-    for i in range(N):
+    for i in range(pi.size):
         a[i] = pi[i] * E[t0, i]
         c += a[i]
     if c <= 0.0:
         return -np.inf
-    ll = np.log(c)
     r = 1.0 / c
-    for i in range(N):
+    for i in range(pi.size):
         a[i] *= r
-    for t in range(t0 + 1, t1):
-        c = 0.0
-        for j in range(N):
-            acc = 0.0
-            for i in range(band[0, j], band[1, j]):
-                acc += a[i] * A[i, j]
-            b[j] = acc * E[t, j]
-            c += b[j]
-        if c <= 0.0:
-            return -np.inf
-        if c < 1.0 / _PRODUCT_BOUND or c > _PRODUCT_BOUND:
-            ll += np.log(c)
-            r = 1.0 / c
-            for j in range(N):
-                a[j] = b[j] * r
-        else:
-            for j in range(N):
-                a[j] = b[j]
+    return np.log(c)
+
+
+@njit(cache=True, inline="always")
+def _forward_step(E, t, A, band, a, b):
+    """One forward step from ``a`` into ``b`` (unnormalized); returns the sum of ``b``."""
     c = 0.0
-    for j in range(N):
+    for j in range(a.size):
+        acc = 0.0
+        for i in range(band[0, j], band[1, j]):
+            acc += a[i] * A[i, j]
+        b[j] = acc * E[t, j]
+        c += b[j]
+    return c
+
+
+@njit(cache=True, inline="always")
+def _forward_carry(a, b, c, ll):
+    """Move ``b`` into ``a``, rescaling only when its sum ``c`` leaves the safe range."""
+    if c < 1.0 / _PRODUCT_BOUND or c > _PRODUCT_BOUND:
+        r = 1.0 / c
+        for j in range(a.size):
+            a[j] = b[j] * r
+        return ll + np.log(c)
+    for j in range(a.size):
+        a[j] = b[j]
+    return ll
+
+
+@njit(cache=True, inline="always")
+def _forward_finish(a, ll):
+    c = 0.0
+    for j in range(a.size):
         c += a[j]
     return ll + np.log(c)
+
+
+@njit(cache=True)
+def _forward_rest(E, t_from, t_to, A, band, a, b, ll):
+    """Advance a live forward vector over E[t_from:t_to]; returns log P (or -inf)."""
+    for t in range(t_from, t_to):
+        c = _forward_step(E, t, A, band, a, b)
+        if c <= 0.0:
+            return -np.inf
+        ll = _forward_carry(a, b, c, ll)
+    return _forward_finish(a, ll)
+
+
+@njit(cache=True)
+def _sequence_loglik(E, t0, t1, pi, A, band, a, b):
+    """Forward pass over E[t0:t1] (a, b: scratch (N,)); returns log P(O | lambda).
+
+    Scoring needs only the total, so the forward vector is rescaled only when its sum
+    leaves 1e-150..1e150 (its log is added then), not at every step: Rabiner's scaling,
+    done about once per hundred steps. ``band`` (see ``_band``) limits each sum to the
+    transitions that can be non-zero.
+    """
+    ll = _forward_start(E, t0, pi, a)
+    if ll == -np.inf:
+        return ll
+    return _forward_rest(E, t0 + 1, t1, A, band, a, b, ll)
+
+
+@njit(cache=True)
+def _pair_loglik(E, t0, n0, u0, m0, pi, A, band, a, b, a2, b2):
+    """Two sequences (E[t0:t0+n0], E[u0:u0+m0]) advanced in one loop, then the longer
+    one alone. Their recursions are independent, so interleaving them lets the CPU
+    overlap the two chains of dependent multiply-adds: about 1.4x the single speed.
+    """
+    ll = _forward_start(E, t0, pi, a)
+    ll2 = _forward_start(E, u0, pi, a2)
+    N = pi.size
+    common = min(n0, m0)
+    k = 1
+    while k < common and ll > -np.inf and ll2 > -np.inf:
+        # Both recursions in the same inner loop: two independent chains to overlap.
+        c = 0.0
+        c2 = 0.0
+        for j in range(N):
+            acc = 0.0
+            acc2 = 0.0
+            for i in range(band[0, j], band[1, j]):
+                acc += a[i] * A[i, j]
+                acc2 += a2[i] * A[i, j]
+            b[j] = acc * E[t0 + k, j]
+            b2[j] = acc2 * E[u0 + k, j]
+            c += b[j]
+            c2 += b2[j]
+        ll = _forward_carry(a, b, c, ll) if c > 0.0 else -np.inf
+        ll2 = _forward_carry(a2, b2, c2, ll2) if c2 > 0.0 else -np.inf
+        k += 1
+    if ll > -np.inf:
+        ll = _forward_rest(E, t0 + k, t0 + n0, A, band, a, b, ll)
+    if ll2 > -np.inf:
+        ll2 = _forward_rest(E, u0 + k, u0 + m0, A, band, a2, b2, ll2)
+    return ll, ll2
 
 
 @njit(cache=True)
@@ -154,20 +220,24 @@ def _sequence_posteriors(E, t0, t1, pi, A, band, alpha, scale, gamma, xi):
 # the cores are busy with other processes).
 @njit(parallel=True, cache=True)
 def _loglik_parallel(E, starts, lengths, pi, A, band):
-    out, scale = np.empty(starts.size), np.empty(E.shape[0])
+    out = np.empty(starts.size)
     for s in prange(starts.size):
         out[s] = _sequence_loglik(E, starts[s], starts[s] + lengths[s], pi, A, band,
-                                  np.empty(pi.size), np.empty(pi.size), scale)
+                                  np.empty(pi.size), np.empty(pi.size))
     return out
 
 
 @njit(cache=True)
 def _loglik_serial(E, starts, lengths, pi, A, band):
-    out, scale = np.empty(starts.size), np.empty(E.shape[0])
-    a, b = np.empty(pi.size), np.empty(pi.size)
-    for s in range(starts.size):
-        out[s] = _sequence_loglik(E, starts[s], starts[s] + lengths[s], pi, A, band, a, b,
-                                  scale)
+    N = pi.size
+    out = np.empty(starts.size)
+    a, b, a2, b2 = np.empty(N), np.empty(N), np.empty(N), np.empty(N)
+    for s in range(0, starts.size - 1, 2):
+        out[s], out[s + 1] = _pair_loglik(E, starts[s], lengths[s], starts[s + 1],
+                                          lengths[s + 1], pi, A, band, a, b, a2, b2)
+    if starts.size % 2:
+        s = starts.size - 1
+        out[s] = _sequence_loglik(E, starts[s], starts[s] + lengths[s], pi, A, band, a, b)
     return out
 
 

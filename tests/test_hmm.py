@@ -328,3 +328,21 @@ def test_arbitrary_zero_patterns_match_brute_force(backend):
         assert model.score(seq) == pytest.approx(loglik, rel=1e-10)
         stats = model.expected_counts([seq])
         assert stats.trans == pytest.approx(xi, abs=1e-10)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_batched_scores_equal_one_by_one_with_impossible_sequences(backend):
+    """Sequences scored side by side (paired in the compiled kernel) keep their own
+    results, an impossible one (-inf) included, whatever its partner's length."""
+    rng = np.random.default_rng(1)
+    model = random_model(rng, 3, [4], "ergodic", backend)
+    model.emissionprob_[0][:, 3] = 0.0  # symbol 3 can never be emitted
+    model.emissionprob_[0] /= model.emissionprob_[0].sum(axis=1, keepdims=True)
+    seqs = [rng.integers(0, 3, n) for n in (7, 3, 40, 1, 12, 12, 5)]
+    seqs[2][20] = 3
+    seqs[4][0] = 3
+    batched = model.score_many(seqs)
+    alone = np.array([model.score(s) for s in seqs])
+    np.testing.assert_allclose(batched, alone, rtol=1e-12)
+    assert np.isneginf(batched[2]) and np.isneginf(batched[4])
+    assert np.isfinite(batched[[0, 1, 3, 5, 6]]).all()
