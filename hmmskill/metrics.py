@@ -64,3 +64,15 @@ def parameter_budget(n_parameters: int, n_symbols: int,
             f"{symbols_per_parameter:g} symbols per parameter (need >= "
             f"{int(np.ceil(n_parameters * symbols_per_parameter))} symbols, or a smaller "
             f"codebook or HMM)")
+
+
+def iterations_to_converge(curve: np.ndarray, fraction: float) -> int:
+    """First k >= 1 with ``curve[-1] - curve[k] <= fraction * (curve[-1] - curve[0])``.
+
+    ``curve`` is a training score per iteration, the initial model's first: the
+    iteration after which less than ``fraction`` of the total gain is still to come.
+    """
+    curve = np.asarray(curve, dtype=float)
+    rise = curve[-1] - curve[0]
+    return int(np.flatnonzero(curve[-1] - curve[1:] <= fraction * abs(rise))[0] + 1)
+

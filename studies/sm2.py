@@ -33,7 +33,8 @@ from scipy.stats import spearmanr
 
 from hmmskill.io.atomic import atomic_path
 from hmmskill.io.figures import ranking_plot
-from hmmskill.metrics import free_parameters, roc_auc
+from hmmskill.metrics import free_parameters, iterations_to_converge, roc_auc
+from hmmskill.monitor import alarm_starts, score_alarms, window_end_samples
 from hmmskill.worlds import sm2
 from hmmskill.worlds.sm2 import arm
 from hmmskill.worlds.sm2.io import FORMAT_VERSION, from_arrays, to_arrays
@@ -210,12 +211,6 @@ def train(study: Sm2Study, n_symbols, symbols, seed: int):
     return hmm, per_iteration, curve
 
 
-def iterations_to_converge(curve: np.ndarray, fraction: float) -> int:
-    """First k >= 1 with curve[-1] - curve[k] <= fraction * (curve[-1] - curve[0])."""
-    rise = curve[-1] - curve[0]
-    return int(np.flatnonzero(curve[-1] - curve[1:] <= fraction * abs(rise))[0] + 1)
-
-
 def _training_results(study, hmm, curve, per_iteration, best, worst, lengths, ctx):
     converged = iterations_to_converge(curve, study.converge_fraction)
     ctx.results.add(
@@ -298,7 +293,7 @@ def _write_scores(study, operations, scores, lengths, flags, ctx):
         "n_samples": [len(op.t) for op in operations],
         "n_symbols": lengths,
         "n_mistakes": [len(op.mistake_onsets) for op in operations],
-        "monitor_alarms": [len(_alarms(f)) for f in flags],
+        "monitor_alarms": [len(alarm_starts(f)) for f in flags],
     })
     with atomic_path(ctx.output_dir / "scores.csv") as tmp:
         frame.to_csv(tmp, index=False)
@@ -347,36 +342,13 @@ def _online(study, n_symbols, symbols, batch_scores, ctx):
 
 # ---------------------------------------------------------------------------- monitor
 
-def _alarms(flags: np.ndarray) -> np.ndarray:
-    """First window of each run of consecutive flagged windows (one alarm per run)."""
-    return np.flatnonzero(flags & ~np.concatenate([[False], flags[:-1]]))
-
-
-def window_end_samples(n_windows: int, window: int, hop: int) -> np.ndarray:
-    """The last sample of each window: when a live monitor first knows its symbol."""
-    return np.arange(n_windows) * hop + window - 1
-
-
-def score_monitor(alarm_ends, onsets, tolerance_samples):
-    """(detected per onset, delay per detected onset in samples, false alarm count).
-
-    An onset is detected by an alarm whose window ends within tolerance_samples after
-    it; an alarm that detects no onset is a false alarm.
-    """
-    alarm_ends, onsets = np.asarray(alarm_ends), np.asarray(onsets)
-    gap = alarm_ends[None, :] - onsets[:, None]  # (onsets, alarms)
-    hits = (gap >= 0) & (gap <= tolerance_samples)
-    delays = [int(gap[i, hits[i]].min()) for i in range(len(onsets)) if hits[i].any()]
-    return hits.any(axis=1), delays, int((~hits.any(axis=0)).sum())
-
-
 def _evaluate_monitor(increments, operations, threshold, window, hop, tolerance):
     """Detections, delays (samples) and false alarms per quality at one threshold."""
     detected, delays, false_alarms = [], [], {q: [] for q in sm2.QUALITIES}
     for op, inc in zip(operations, increments):
         ends = window_end_samples(len(inc), window, hop)
-        hit, delay, false = score_monitor(ends[_alarms(inc < threshold)], op.mistake_onsets,
-                                          tolerance)
+        hit, delay, false = score_alarms(ends[alarm_starts(inc < threshold)],
+                                         op.mistake_onsets, tolerance)
         detected.extend(hit)
         delays.extend(delay)
         false_alarms[op.quality].append(false)

@@ -15,6 +15,8 @@ import pytest  # noqa: E402
 from hmmskill.io.recording import read_row_counts  # noqa: E402
 from hmmskill.worlds.sm2 import record_operation  # noqa: E402
 from hmmskill.worlds.sm2.io import from_arrays, to_arrays  # noqa: E402
+from hmmskill.metrics import iterations_to_converge  # noqa: E402
+from hmmskill.monitor import alarm_starts, score_alarms, window_end_samples  # noqa: E402
 from studies import sm2  # noqa: E402
 from studies.config import EncoderConfig  # noqa: E402
 from studies.sm2_cartesian import Sm2Cartesian  # noqa: E402
@@ -64,24 +66,24 @@ def test_online_fed_everything_in_one_step_equals_batch_training():
 
 def test_monitor_counts_detections_delays_and_false_alarms():
     flags = np.array([0, 1, 1, 0, 0, 1, 0, 1], bool)
-    assert sm2._alarms(flags).tolist() == [1, 5, 7]
-    ends = sm2.window_end_samples(8, window=16, hop=8)
+    assert alarm_starts(flags).tolist() == [1, 5, 7]
+    ends = window_end_samples(8, window=16, hop=8)
     assert ends.tolist() == [15, 23, 31, 39, 47, 55, 63, 71]
     # Alarms end at samples 23, 55 and 71; onsets at 20 (alarm 3 samples later),
     # 60 (alarm 11 later) and 0 (nothing within 10 samples).
-    hit, delays, false = sm2.score_monitor(ends[[1, 5, 7]], [20, 60, 0], 10)
+    hit, delays, false = score_alarms(ends[[1, 5, 7]], [20, 60, 0], 10)
     assert hit.tolist() == [True, False, False] and delays == [3] and false == 2
-    hit, delays, false = sm2.score_monitor(ends[[1]], [], 10)
+    hit, delays, false = score_alarms(ends[[1]], [], 10)
     assert hit.size == 0 and false == 1
 
 
 def test_iterations_to_converge_is_the_first_within_the_fraction():
     curve = np.array([-100.0, -60.0, -52.0, -50.5, -50.2, -50.0])
     # Gaps to the final value after k = 1 .. 5 updates: 10, 2, 0.5, 0.2, 0 (rise 50).
-    assert sm2.iterations_to_converge(curve, 0.005) == 4  # 0.2 <= 0.25
-    assert sm2.iterations_to_converge(curve, 0.01) == 3  # 0.5 <= 0.5
-    assert sm2.iterations_to_converge(curve, 0.05) == 2  # 2 <= 2.5
-    assert sm2.iterations_to_converge(curve, 0.5) == 1
+    assert iterations_to_converge(curve, 0.005) == 4  # 0.2 <= 0.25
+    assert iterations_to_converge(curve, 0.01) == 3  # 0.5 <= 0.5
+    assert iterations_to_converge(curve, 0.05) == 2  # 2 <= 2.5
+    assert iterations_to_converge(curve, 0.5) == 1
 
 
 def test_bad_settings_fail_naming_the_field():
