@@ -55,7 +55,7 @@ PAPER_TABLE2 = pd.DataFrame(
     index=list(SEQUENCES), columns=list(DRIVERS))
 #: Version of the code whose outputs the cache holds (simulation, training, model choice);
 #: bump it when any of them changes what it produces.
-CACHE_VERSION = 2
+CACHE_VERSION = 3
 
 
 RoadSpecConfig = mirror(RoadSpec, "study.road", __name__)

@@ -335,3 +335,22 @@ def test_driver_view_shows_the_road(road):
     near_grey = (np.ptp(lower, axis=1) < 20) & (np.abs(lower.mean(axis=1) - grey.mean()) < 40)
     assert near_grey.mean() > 0.2
     assert image[:20].mean(axis=(0, 1))[2] > image[:20].mean(axis=(0, 1))[0]  # blue sky above
+
+
+def test_model_driver_forgets_the_states_before_a_put_back():
+    class Echo:
+        def predict(self, X):
+            return np.zeros((len(X), 2))
+
+    driver = ModelDriver(Echo(), n_prev_states=2, keep_features=True)
+    driver.reset(np.random.default_rng(0))
+    obs = [{"body_velocity": np.array([v, 0.0, 0.0]), "command": np.array([0.0, 100.0 * v]),
+            "preview": np.zeros((15, 2))} for v in (20.0, 19.0, 10.0)]
+    driver(obs[0])
+    driver(obs[1])
+    driver.on_put_back()
+    driver(obs[2])
+    fresh = ModelDriver(Echo(), n_prev_states=2, keep_features=True)
+    fresh.reset(np.random.default_rng(0))
+    fresh(obs[2])
+    np.testing.assert_array_equal(driver.features[-1], fresh.features[-1])

@@ -78,8 +78,10 @@ def drive(road: Road, controller, n_steps: int, seed, car: CarSpec = CarSpec(),
           task: TaskSpec = TaskSpec()) -> DriveLog:
     """Drive `road` for `n_steps` control steps (fewer if the road ends first).
 
-    `controller` has `reset(rng)` and `__call__(observation) -> (delta, pedal)`. One
-    seed fixes everything random: the start state and the controller's generator.
+    `controller` has `reset(rng)` and `__call__(observation) -> (delta, pedal)`, and
+    optionally `on_put_back()`, called when the task has just put the car back on the
+    road (a teleport: a controller's memory of the states before it no longer applies).
+    One seed fixes everything random: the start state and the controller's generator.
     """
     if int(n_steps) != n_steps or n_steps < 1:
         raise ValueError(f"n_steps must be an integer >= 1, got {n_steps!r}")
@@ -95,6 +97,7 @@ def drive(road: Road, controller, n_steps: int, seed, car: CarSpec = CarSpec(),
     preview = np.empty((n_steps, n_preview, 2))
     off_road = np.empty(n_steps, dtype=bool)
     n = 0
+    resets_seen = 0
     for k in range(n_steps):
         obs = timestep.observation
         cols["v_eta"][k], cols["v_xi"][k], cols["omega"][k] = obs["body_velocity"]
@@ -104,6 +107,9 @@ def drive(road: Road, controller, n_steps: int, seed, car: CarSpec = CarSpec(),
         cols["heading_error"][k] = obs["heading_error"]
         preview[k] = obs["preview"]
         off_road[k] = obs["off_road"]
+        if env.task.resets > resets_seen:
+            resets_seen = env.task.resets
+            getattr(controller, "on_put_back", lambda: None)()
         delta, pedal = controller(obs)
         timestep = env.step((delta, pedal))
         cols["delta"][k], cols["pedal"][k] = env.physics.command()
@@ -172,6 +178,15 @@ class ModelDriver:
         self._states: list[np.ndarray] = []
         self._commands: list[np.ndarray] = []
         self.features = []
+
+    def on_put_back(self) -> None:
+        """The car was just put back on the road: forget the states before the jump.
+
+        Otherwise the jump in speed and position reads, through the previous states,
+        as a violent deceleration, and the model brakes hard right after every reset.
+        """
+        self._states = []
+        self._commands = []
 
     def __call__(self, observation) -> tuple[float, float]:
         v_eta, v_xi, omega = observation["body_velocity"]
