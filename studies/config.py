@@ -48,7 +48,8 @@ def require_positive(prefix: str, obj, *names: str) -> None:
         require(value > 0, f"{prefix}.{name}", value, "> 0")
 
 
-def mirror(spec: type, key: str, module: str) -> type:
+def mirror(spec: type, key: str, module: str, name: str | None = None,
+           exclude: tuple[str, ...] = ()) -> type:
     """A structured config with the fields, types and defaults of a library dataclass.
 
     The library's settings classes (``RoadSpec``, ``DriverParams``, ...) are frozen,
@@ -59,6 +60,8 @@ def mirror(spec: type, key: str, module: str) -> type:
     hints = typing.get_type_hints(spec)
     fields = []
     for f in dataclasses.fields(spec):
+        if f.name in exclude:
+            continue
         default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
         if isinstance(default, (tuple, list, dict)):
             made = dataclasses.field(default_factory=lambda d=default: type(d)(d))
@@ -66,9 +69,9 @@ def mirror(spec: type, key: str, module: str) -> type:
             made = dataclasses.field(default=default)
         fields.append((f.name, hints[f.name], made))
 
-    def build(self):
+    def build(self, **extra):
         values = {k: tuple(v) if isinstance(v, list) else v for k, v in asdict(self).items()}
-        return spec(**values)
+        return spec(**values, **extra)
 
     def post_init(self):
         try:
@@ -77,7 +80,7 @@ def mirror(spec: type, key: str, module: str) -> type:
             raise ValueError(f"{key}: {exc}") from exc
 
     cls = dataclasses.make_dataclass(
-        f"{spec.__name__}Config", fields,
+        name or f"{spec.__name__}Config", fields,
         namespace={"build": build, "__post_init__": post_init,
                    "__doc__": f"Structured config of {spec.__module__}.{spec.__name__}."})
     cls.__module__ = module
@@ -92,28 +95,9 @@ class ScaleConfig:
         require(self.name in SCALES, "scale.name", self.name, f"one of {SCALES}")
 
 
-@dataclass
-class EncoderConfig:
-    """Signal to symbols (``hmmskill.encoding.SymbolEncoder``)."""
-
-    window: int = 16
-    hop: Optional[int] = None
-    spectrum: str = "amplitude"
-    fft_mode: str = "twosided"
-    layout: str = "joined"
-    n_levels: int = 64
-    tol: float = 1e-3
-    max_iter: int = 100
-    split_eps: float = 1e-2
-
-    def __post_init__(self):
-        try:
-            SymbolEncoder(**asdict(self))
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"study.encoder: {exc}") from exc
-
-    def build(self, random_state: int) -> SymbolEncoder:
-        return SymbolEncoder(**asdict(self), random_state=random_state)
+#: Signal to symbols: every ``hmmskill.encoding.SymbolEncoder`` setting but the seed.
+EncoderConfig = mirror(SymbolEncoder, "study.encoder", __name__, name="EncoderConfig",
+                       exclude=("random_state",))
 
 
 @dataclass

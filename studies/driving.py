@@ -23,6 +23,7 @@ import rerun.blueprint as rrb
 
 from hmmskill.cascade import CascadeNetwork
 from hmmskill.io.figures import similarity_heatmap
+from hmmskill.monitor import window_end_samples
 from hmmskill.similarity import (
     bootstrap_similarity,
     similarity_matrix,
@@ -232,7 +233,7 @@ def run(study: DrivingStudy, ctx: RunContext) -> None:
                                                              ctx)
 
     signals = {name: d.commands for name, d in drives.items()}
-    encoder = study.encoder.build(ctx.seed_for("encoder"))
+    encoder = study.encoder.build(random_state=ctx.seed_for("encoder"))
     encoder.fit([signals["oliver"], signals["stan"]])  # one codebook from both sources
     symbols = {name: encoder.transform(sig) for name, sig in signals.items()}
     pieces = {name: split_subsequences(sym, study.subsequence)
@@ -248,7 +249,7 @@ def run(study: DrivingStudy, ctx: RunContext) -> None:
 
     table = similarity_matrix({d: hmms[d] for d in DRIVERS}, pieces)
     _report_table2(study, table, hmms, pieces, ctx)
-    _report_drives(study, drives, models, symbols, ctx)
+    _report_drives(study, drives, models, symbols, encoder, ctx)
     _checks(table, ctx)
     ctx.save_figure(similarity_heatmap(
         table, "Table 2: sigma of each drive (rows) under each driver's HMM (columns)",
@@ -257,7 +258,7 @@ def run(study: DrivingStudy, ctx: RunContext) -> None:
         _command_figure(number, name, drives, study.figure_seconds, ctx)
     if study.render_view:
         _driver_view(study, ctx)
-    _record(study, drives, symbols, ctx)
+    _record(study, drives, symbols, encoder, ctx)
 
 
 def _report_table2(study, table, hmms, pieces, ctx: RunContext) -> None:
@@ -277,12 +278,12 @@ def _report_table2(study, table, hmms, pieces, ctx: RunContext) -> None:
                         note="sqrt(P_VU P_UV / (P_UU P_VV)), an HMM trained on each drive")
 
 
-def _report_drives(study, drives, models, symbols, ctx: RunContext) -> None:
+def _report_drives(study, drives, models, symbols, encoder, ctx: RunContext) -> None:
     paper_symbols = {"oliver": 2900, "stan": 3710}
     for name in DRIVERS:
         ctx.results.add(f"symbols/{name}", len(symbols[name]), paper=paper_symbols[name],
                         note=f"{study.drive_minutes:g} min at 50 Hz, window "
-                             f"{study.encoder.window}, hop {encoder_hop(study)}; the "
+                             f"{encoder.window}, hop {encoder.effective_hop}; the "
                              "paper's drives were about 7.7 and 9.9 min")
         rms = models[name]["train_rms"]
         ctx.results.add(f"rms/{name}_model/delta", float(rms[0]),
@@ -311,10 +312,6 @@ def _report_drives(study, drives, models, symbols, ctx: RunContext) -> None:
                         note=f"lane departures in {len(d) / 50 / 60:.1f} min "
                              f"({d.resets} put back on the road); mean speed "
                              f"{d.v_eta.mean():.1f} m/s")
-
-
-def encoder_hop(study: DrivingStudy) -> int:
-    return study.encoder.hop or study.encoder.window // 2
 
 
 def _checks(table: pd.DataFrame, ctx: RunContext) -> None:
@@ -373,7 +370,7 @@ def _driver_view(study: DrivingStudy, ctx: RunContext) -> None:
     ctx.recording.static("world/driver_view", rr.Image(image))
 
 
-def _record(study: DrivingStudy, drives, symbols, ctx: RunContext) -> None:
+def _record(study: DrivingStudy, drives, symbols, encoder, ctx: RunContext) -> None:
     stride = study.record_stride
     car = study.car.build()
     for index, (name, d) in enumerate(drives.items()):
@@ -396,7 +393,7 @@ def _record(study: DrivingStudy, drives, symbols, ctx: RunContext) -> None:
         for signal in ("delta", "pedal", "omega", "v_xi", "v_eta"):
             ctx.recording.series(f"signals/{name}/{signal}", getattr(d, signal)[steps],
                                  steps=steps, seconds_per_step=car.control_timestep)
-        hop = encoder_hop(study)
-        window_steps = np.arange(len(symbols[name])) * hop + study.encoder.window
+        window_steps = window_end_samples(len(symbols[name]), encoder.window,
+                                          encoder.effective_hop)
         ctx.recording.series(f"hmm/symbols/{name}", symbols[name], steps=window_steps,
                              seconds_per_step=car.control_timestep)

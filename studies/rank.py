@@ -142,7 +142,7 @@ def run(study: RankStudy, ctx: RunContext) -> None:
         study.data.labels, operations, study.data.good)
     names = [t.name for t in operations]
 
-    encoder = study.encoder.build(ctx.seed_for("encoder"))
+    encoder = study.encoder.build(random_state=ctx.seed_for("encoder"))
     symbols = encoder.fit_transform([t.data for t in operations])
     lengths = np.array([len(s) for s in symbols])
     hmm = study.hmm.build(encoder.n_symbols_, ctx.seed_for("hmm"))

@@ -138,7 +138,7 @@ def run(study: Sm2Study, ctx: RunContext) -> None:
     _data_rows(study, operations, ctx)
     _typical_figure(operations, ctx)
 
-    encoder = study.encoder.build(ctx.seed_for("sm2/encoder"))
+    encoder = study.encoder.build(random_state=ctx.seed_for("sm2/encoder"))
     log.info("%s: encoding (LBG, %d levels)", study.name, study.encoder.n_levels)
     symbols = encoder.fit_transform([SIGNALS[study.SPACE](op) for op in operations])
     lengths = np.array([len(s) for s in symbols])

@@ -119,7 +119,7 @@ def _stochastic_similarity(study: ToyStudy, ctx: RunContext) -> None:
             ctx.recording.series("signals/stochastic/x", x[0])
         ctx.recording.series(f"signals/stochastic/{name}", outputs[name][0])
 
-    encoder = study.encoder.build(ctx.seed_for("encoder"))
+    encoder = study.encoder.build(random_state=ctx.seed_for("encoder"))
     encoder.fit([y[:, None] for y in outputs["system"]])
     symbols = {name: encoder.transform_many([y[:, None] for y in runs])
                for name, runs in outputs.items()}

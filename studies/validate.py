@@ -223,7 +223,7 @@ def write_table(ctx: RunContext, frame: pd.DataFrame, name: str) -> None:
 def run(study: ValidateStudy, ctx: RunContext) -> None:
     sets = load_sets(study.data, {SOURCE: study.data.source, **study.data.compare},
                      study.encoder.window)
-    encoder = study.encoder.build(ctx.seed_for("encoder"))
+    encoder = study.encoder.build(random_state=ctx.seed_for("encoder"))
     encoder.fit([t.data for t in sets[SOURCE]])
     symbols = {name: encoder.transform_many([t.data for t in trajectories])
                for name, trajectories in sets.items()}
