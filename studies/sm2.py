@@ -204,7 +204,7 @@ def train(study: Sm2Study, n_symbols, symbols, seed: int):
     per_iteration = [hmm.initialize().score_many(symbols)]  # iteration 0: the initial model
     log.info("training a %d-state %s HMM, %d iterations", study.hmm.n_states,
              study.hmm.topology, study.hmm.n_iter)
-    study.hmm.fit(hmm, symbols,
+    study.hmm.fit(hmm, symbols, init=False,  # starts from the model just scored
                   callback=lambda k, model: per_iteration.append(model.score_many(symbols)))
     per_iteration = np.array(per_iteration)
     curve = per_iteration.sum(axis=1)
