@@ -23,7 +23,7 @@ from hmmskill.io.recording import Recording
 from hmmskill.io.results import ResultTable
 
 from . import runfolder  # noqa: F401  (registers the ${unique:} and ${safe_name:} resolvers)
-from .config import study_modules
+from .config import check_model, study_modules
 
 log = logging.getLogger(__name__)
 
@@ -69,6 +69,7 @@ def resolve(cfg: DictConfig):
     OmegaConf.resolve(cfg)
     try:
         config = OmegaConf.to_object(cfg)  # checks the top-level keys (seed) too
+        check_model(config.study)
     except ValueError as exc:  # a schema's __post_init__ check, naming the key
         raise InputError(str(exc)) from exc
     return config.study, config.scale

@@ -20,11 +20,13 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any, Optional
 
+import numpy as np
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, OmegaConf
 
 from hmmskill.encoding import SymbolEncoder
 from hmmskill.hmm import DiscreteHMM
+from hmmskill.spectra import Normalizer, short_time_spectra
 
 SCALES = ("paper", "smoke")
 
@@ -127,6 +129,53 @@ class HMMConfig:
     def fit(self, model: DiscreteHMM, sequences, **kwargs) -> DiscreteHMM:
         return model.fit(sequences, n_iter=self.n_iter, tol=self.tol, floor=self.floor,
                          **kwargs)
+
+
+def check_model(study, prefix: str = "study") -> None:
+    """Checks of a study's encoder and HMM settings together (``resolve`` runs them).
+
+    A codebook of one level maps every window to one symbol, so every sigma is 1; an
+    output-probability floor of 1/n_levels or more makes every emission uniform.
+    """
+    encoder, hmm = getattr(study, "encoder", None), getattr(study, "hmm", None)
+    if not isinstance(encoder, EncoderConfig):
+        return
+    require(encoder.n_levels >= 2, f"{prefix}.encoder.n_levels", encoder.n_levels,
+            ">= 2 (one codeword cannot tell windows apart)")
+    if isinstance(hmm, HMMConfig):
+        require(hmm.floor < 1.0 / encoder.n_levels, f"{prefix}.hmm.floor", hmm.floor,
+                f"< 1 / {prefix}.encoder.n_levels = {1.0 / encoder.n_levels:g} (a floor "
+                "that high makes every output probability uniform)")
+
+
+def check_codebook(encoder, trajectories: list[np.ndarray], key: str) -> None:
+    """Before any fitting: can ``encoder`` (an EncoderConfig) learn its codebook here?
+
+    LBG needs at least ``n_levels`` distinct spectra per codebook; a source that is
+    constant, or too short, or a codebook larger than the data's variety, fails with a
+    ValueError naming ``key`` and the setting. The spectra are computed as the encoder
+    would (normalized, windowed), which costs a fraction of the fit.
+    """
+    pooled = np.concatenate(trajectories, axis=0)
+    normalizer = Normalizer().fit(trajectories)
+    if normalizer.constant_.all():
+        raise ValueError(f"{key}: every column takes one value throughout the set "
+                         f"({len(trajectories)} file(s), {len(pooled)} samples): a constant "
+                         "signal has nothing to encode")
+    hop = encoder.window // 2 if encoder.hop is None else encoder.hop
+    spectra = np.concatenate([
+        short_time_spectra(normalizer.transform(x), encoder.window, hop, encoder.spectrum,
+                           encoder.fft_mode) for x in trajectories])  # (windows, d, F)
+    groups = ([("", spectra.reshape(len(spectra), -1))] if encoder.layout == "joined" else
+              [(f" in column {r + 1}", spectra[:, r, :]) for r in range(spectra.shape[1])])
+    for where, vectors in groups:
+        distinct = len(np.unique(vectors, axis=0))
+        if distinct < encoder.n_levels:
+            raise ValueError(
+                f"{key}: has {distinct} distinct spectra{where} ({len(vectors)} windows of "
+                f"{encoder.window} samples in {len(trajectories)} file(s)), fewer than "
+                f"study.encoder.n_levels={encoder.n_levels}: LBG cannot fill that many "
+                "codewords; lower n_levels or give more (or more varied) data")
 
 
 @dataclass

@@ -31,6 +31,7 @@ from .validate import (
     SOURCE,
     DataConfig,
     budget_note,
+    check_source,
     entity_name,
     load_sets,
     record_trajectory,
@@ -123,6 +124,12 @@ def load_labels(path: str, trajectories: list[Trajectory], good: list[str]) -> p
             f"{file}: line {line} labels {unknown[0]!r}, which is not a file stem of "
             f"study.data.source ({len(unknown)} such labels)")
     values = table[column].str.strip()
+    if (values == "").any():
+        line = int(np.flatnonzero((values == "").to_numpy())[0]) + 2
+        raise TrajectoryError(
+            f"{file}: line {line} gives trajectory {table['trajectory'].iloc[line - 2]!r} "
+            f"an empty {column!r}: label every listed trajectory, or leave it out of the "
+            "file (unlabelled operations are left out of the AUC)")
     labels = pd.DataFrame({"label": values.to_numpy(),
                            "good": values.isin(good).to_numpy()}, index=table["trajectory"])
     if labels.good.all() or not labels.good.any():
@@ -137,7 +144,7 @@ def load_labels(path: str, trajectories: list[Trajectory], good: list[str]) -> p
 def run(study: RankStudy, ctx: RunContext) -> None:
     operations = load_sets(study.data, {SOURCE: study.data.source},
                            study.encoder.window)[SOURCE]
-    _check_unique_names(operations)
+    check_source(study.encoder, operations, "study.data.source")
     labels = None if study.data.labels is None else load_labels(
         study.data.labels, operations, study.data.good)
     names = [t.name for t in operations]
@@ -193,17 +200,6 @@ def run(study: RankStudy, ctx: RunContext) -> None:
         record_trajectory(ctx, f"rank{rank[i]:03d}_{entity_name(names[i])}", operations[i],
                           hmm.log_increments(symbols[i]), encoder.effective_hop,
                           study.encoder.window)
-
-
-def _check_unique_names(operations: list[Trajectory]) -> None:
-    """Operations are reported and labelled by file stem, so stems must be unique."""
-    seen: dict[str, Path] = {}
-    for t in operations:
-        if t.name in seen:
-            raise TrajectoryError(
-                f"{t.path}: has the same name {t.name!r} as {seen[t.name]}; operations are "
-                "reported and labelled by file stem, so each must be unique")
-        seen[t.name] = t.path
 
 
 def _training(ctx: RunContext, hmm, curve: np.ndarray, names: list[str], order) -> None:

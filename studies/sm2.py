@@ -100,8 +100,6 @@ class Sm2Study:
         layout = "streams" if self.SPACE == "joint" else "joined"
         require(self.encoder.layout == layout, "study.encoder.layout", self.encoder.layout,
                 f"{layout!r} in the {self.SPACE} space")
-        require(self.hmm.floor < 1.0 / self.encoder.n_levels, "study.hmm.floor",
-                self.hmm.floor, f"< 1 / encoder.n_levels = {1.0 / self.encoder.n_levels:g}")
         try:
             self.operator_params()
         except ValueError as exc:

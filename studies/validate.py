@@ -13,8 +13,10 @@ The data settings and loading here are shared with ``study=rank``.
 
 from __future__ import annotations
 
+import hashlib
 import logging
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Dict, List, Optional
 
 import matplotlib.pyplot as plt
@@ -24,7 +26,7 @@ import rerun.blueprint as rrb
 
 from hmmskill.io.atomic import atomic_path
 from hmmskill.io.figures import similarity_heatmap
-from hmmskill.io.trajectories import Trajectory, TrajectoryError, load_set
+from hmmskill.io.trajectories import Trajectory, TrajectoryError, describe_row, load_set
 from hmmskill.metrics import free_parameters, parameter_budget
 from hmmskill.similarity import (
     bootstrap_similarity,
@@ -34,11 +36,22 @@ from hmmskill.similarity import (
     symmetric_similarity,
 )
 
-from .app import RunContext
-from .config import EncoderConfig, HMMConfig, require, require_positive
+from .app import InputError, RunContext
+from .config import EncoderConfig, HMMConfig, check_codebook, require, require_positive
 
 log = logging.getLogger(__name__)
 SOURCE = "source"
+#: set names that results.csv uses for rows of its own
+RESERVED = (SOURCE, "source_heldout")
+#: how many source standard deviations a comparison value may lie from the source's
+#: mean: the power spectrum's squared distance to a codeword, about (window * z)^4,
+#: stays finite
+MAX_DEVIATIONS = 1e50
+
+
+def entity_name(name: str) -> str:
+    """A name as one part of a rerun entity path (no '/', spaces or other specials)."""
+    return "".join(c if c.isalnum() or c in "-_." else "_" for c in name)
 
 
 def _require_spec(key: str, spec) -> None:
@@ -87,11 +100,17 @@ class CompareData(DataConfig):
 
     def __post_init__(self):
         super().__post_init__()
+        entities: dict[str, str] = {}
         for name, spec in self.compare.items():
-            require(name != SOURCE and name.strip() != "" and "/" not in name,
+            require(name not in RESERVED and name.strip() != "" and "/" not in name,
                     "study.data.compare", name,
-                    f"keyed by names other than {SOURCE!r}, without '/'")
+                    f"keyed by names other than {' and '.join(map(repr, RESERVED))} "
+                    "(rows of their own in results.csv), without '/'")
             _require_spec(f"study.data.compare.{name}", spec)
+            other = entities.setdefault(entity_name(name), name)
+            require(other == name, "study.data.compare", name,
+                    f"keyed by names that stay distinct in the recording's entity paths: "
+                    f"{other!r} and {name!r} both become {entity_name(name)!r}; rename one")
 
 
 @dataclass
@@ -148,14 +167,46 @@ def load_sets(data: DataConfig, specs: dict[str, Any], window: int
         key = "study.data.source" if name == SOURCE else f"study.data.compare.{name}"
         trajectories = load_set(spec, columns, data.time_column, name=key,
                                 rate_tolerance=data.rate_tolerance, names=data.names)
+        check_unique_names(trajectories, key)
         if sets:
             _check_rate(trajectories, sets[SOURCE][0], data.rate_tolerance)
+            _check_range(trajectories, sets[SOURCE])
         else:
             columns = list(trajectories[0].columns)
         sets[name] = _long_enough(trajectories, key, window, data.skip_short)
         log.info("%s: %d trajectories, %d samples, columns %s", key, len(sets[name]),
                  sum(len(t) for t in sets[name]), ", ".join(columns))
     return sets
+
+
+def check_unique_names(trajectories: list[Trajectory], key: str) -> None:
+    """Trajectories are reported (``scores.csv``, labels, the recording) by file stem, so
+    the stems within one set must differ."""
+    seen: dict[str, Path] = {}
+    for t in trajectories:
+        if t.name in seen:
+            raise TrajectoryError(
+                f"{t.path}: has the same name {t.name!r} as {seen[t.name]} ({key}); "
+                "trajectories are reported and labelled by file stem, so each must be "
+                "unique within a set")
+        seen[t.name] = t.path
+
+
+def _check_range(trajectories: list[Trajectory], source: list[Trajectory]) -> None:
+    """A comparison value so far from the source's that its spectra would overflow once
+    measured in the source's units (the encoder's normalizer) is an error."""
+    pooled = np.concatenate([t.data for t in source])
+    mean, std = pooled.mean(axis=0), pooled.std(axis=0)
+    scale = np.where(std > 1e-12 * np.maximum(1.0, np.abs(pooled).max(axis=0)), std, 1.0)
+    for t in trajectories:
+        z = np.abs(t.data - mean) / scale
+        if (z > MAX_DEVIATIONS).any():
+            i, j = np.argwhere(z > MAX_DEVIATIONS)[0]
+            raise TrajectoryError(
+                f"{t.path}: the value {float(t.data[i, j])!r} at {describe_row(t.path, i)}, "
+                f"column {t.columns[j]!r} is {z[i, j]:.3g} source standard deviations from "
+                f"the source's mean (at most {MAX_DEVIATIONS:g}): its spectra would "
+                "overflow in the source's units; check the file or its units")
 
 
 def _check_rate(trajectories: list[Trajectory], first: Trajectory, tolerance: float):
@@ -223,6 +274,7 @@ def write_table(ctx: RunContext, frame: pd.DataFrame, name: str) -> None:
 def run(study: ValidateStudy, ctx: RunContext) -> None:
     sets = load_sets(study.data, {SOURCE: study.data.source, **study.data.compare},
                      study.encoder.window)
+    check_source(study.encoder, sets[SOURCE], "study.data.source")
     encoder = study.encoder.build(random_state=ctx.seed_for("encoder"))
     encoder.fit([t.data for t in sets[SOURCE]])
     symbols = {name: encoder.transform_many([t.data for t in trajectories])
@@ -243,14 +295,18 @@ def run(study: ValidateStudy, ctx: RunContext) -> None:
                          f"{encoder.n_symbols_}; source: {counts[SOURCE]} symbols in "
                          f"{len(flat[SOURCE])} sequences")
 
-    sigmas = _sigmas(study, ctx, hmm, flat, notes, counts, sets)
+    # Random streams are named by a set's content, never by the name a user gave it:
+    # renaming a set must not change its numbers.
+    content = {name: SOURCE if name == SOURCE else content_digest(flat[name])
+               for name in sets}
+    sigmas = _sigmas(study, ctx, hmm, flat, notes, counts, sets, content)
     hmms = {SOURCE: hmm}
     for name in study.data.compare:
         if notes[name]:
             log.warning("symmetric sigma of %r not computed: too few symbols for its own "
                         "HMM", name)
             continue
-        own = study.hmm.build(encoder.n_symbols_, ctx.seed_for(f"hmm/{name}"))
+        own = study.hmm.build(encoder.n_symbols_, ctx.seed_for(f"hmm/{content[name]}"))
         hmms[name] = study.hmm.fit(own, flat[name])
         ctx.results.add(f"symmetric/{name}",
                         symmetric_similarity(hmm, own, flat[SOURCE], flat[name]),
@@ -270,12 +326,29 @@ def _split(sequence: np.ndarray, length: int | None) -> list[np.ndarray]:
     return [sequence] if length is None else split_subsequences(sequence, length, 1)
 
 
-def _sigmas(study, ctx, hmm, flat, notes, counts, sets) -> dict[str, tuple]:
+def content_digest(sequences: list[np.ndarray]) -> str:
+    """A short hash of symbol sequences (their values and where each one ends)."""
+    digest = hashlib.sha256()
+    for s in sequences:
+        digest.update(np.int64(len(s)).tobytes())
+        digest.update(np.ascontiguousarray(s, dtype=np.int64).tobytes())
+    return digest.hexdigest()[:16]
+
+
+def check_source(encoder: EncoderConfig, trajectories: list[Trajectory], key: str) -> None:
+    """The codebook can be learned from the source (``config.check_codebook``)."""
+    try:
+        check_codebook(encoder, [t.data for t in trajectories], key)
+    except ValueError as exc:
+        raise InputError(str(exc)) from exc
+
+
+def _sigmas(study, ctx, hmm, flat, notes, counts, sets, content) -> dict[str, tuple]:
     sigmas = {}
     for name, seqs in flat.items():
         low, high, _ = bootstrap_similarity(
             hmm, flat[SOURCE], seqs, n_boot=study.n_boot, confidence=study.confidence,
-            random_state=ctx.seed_for(f"boot/{name}"))
+            random_state=ctx.seed_for(f"boot/{content[name]}"))
         sigma = similarity(hmm, flat[SOURCE], seqs)
         sigmas[name] = (sigma, low, high)
         pct = f"{100 * study.confidence:g}%"
@@ -319,11 +392,6 @@ def _sigma_bars(sigmas: dict[str, tuple], confidence: float):
     ax.set_ylabel(f"sigma (Eq. 7), {100 * confidence:g}% bootstrap CI")
     ax.set_title("similarity to the source under the source's HMM")
     return fig
-
-
-def entity_name(name: str) -> str:
-    """A name as one part of a rerun entity path (no '/', spaces or other specials)."""
-    return "".join(c if c.isalnum() or c in "-_." else "_" for c in name)
 
 
 def _per_trajectory(study, ctx, hmm, sets, pieces, flat, hop) -> None:

@@ -20,6 +20,8 @@ def _read_umask() -> int:
 #: mkstemp and mkdtemp make 0600 files and 0700 folders; the final ones get the mode a
 #: plain open() or mkdir() would give them
 _UMASK = _read_umask()
+FILE_MODE = 0o666 & ~_UMASK
+DIR_MODE = 0o777 & ~_UMASK
 
 
 @contextmanager
@@ -32,7 +34,7 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     tmp = Path(tmp)
     try:
         yield tmp
-        tmp.chmod(0o666 & ~_UMASK)
+        tmp.chmod(FILE_MODE)
         os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)
@@ -48,7 +50,7 @@ def atomic_dir(path: str | os.PathLike) -> Iterator[Path]:
         yield tmp
         if path.exists():  # another process finished the same entry first: keep theirs
             return
-        tmp.chmod(0o777 & ~_UMASK)
+        tmp.chmod(DIR_MODE)
         os.rename(tmp, path)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)

@@ -8,11 +8,11 @@ import matplotlib
 
 matplotlib.use("Agg")  # no display on the machines this runs on
 
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
 
-from .atomic import atomic_path  # noqa: E402
+from .atomic import atomic_path
 
 
 def save_figure(fig: plt.Figure, path: str | os.PathLike, dpi: int = 120) -> None:

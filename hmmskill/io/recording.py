@@ -59,7 +59,7 @@ class Recording:
         self.stream.disconnect()
         os.replace(self._tmp, self.path)
 
-    def __enter__(self) -> "Recording":
+    def __enter__(self) -> Recording:
         return self
 
     def __exit__(self, exc_type, exc, tb) -> None:

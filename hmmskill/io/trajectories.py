@@ -15,7 +15,9 @@ its steps must be increasing and uniform within a relative tolerance, and give
 ``Trajectory.sample_rate``.
 
 Every data problem raises ``TrajectoryError`` while loading, before any training,
-with a message that names the file and, where it applies, the row and column. Rows
+with a message that names the file and, where it applies, the row and column. Besides
+NaN and inf, a value larger in magnitude than ``LARGEST`` is refused: its square (a
+variance, a power spectrum) would overflow to inf and silently erase the signal. Rows
 are counted from 1 over data rows; for CSV the message also gives the file's line
 (the header being line 1), which is the row a spreadsheet shows.
 """
@@ -35,8 +37,13 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from .atomic import FILE_MODE
+
 PathLike = str | os.PathLike[str]
 SUFFIXES = (".csv", ".npy", ".npz", ".parquet")
+#: The largest magnitude a cell may have: its square summed over 1e8 samples (the
+#: normalizer's variance) stays below the float64 maximum of 1.8e308.
+LARGEST = 1e150
 
 
 class TrajectoryError(ValueError):
@@ -79,7 +86,7 @@ Reader = Callable[
 ]
 
 
-def _row(path: Path, i: int) -> str:
+def describe_row(path: Path, i: int) -> str:
     """Describe 0-based data row ``i`` as a user finds it in the file."""
     if path.suffix.lower() == ".csv":
         return f"data row {i + 1} (line {i + 2} of the file, the header being line 1)"
@@ -87,25 +94,30 @@ def _row(path: Path, i: int) -> str:
 
 
 def _first_bad(path: Path, values: np.ndarray, columns: Sequence[str], raw=None) -> None:
-    """Raise for the first non-finite cell of ``values`` in reading order.
+    """Raise for the first non-finite or overflow-prone cell of ``values`` in reading order.
 
     ``raw`` holds the cells as read (a DataFrame), to quote what the user wrote.
     """
-    bad = ~np.isfinite(values)
+    with np.errstate(invalid="ignore"):
+        bad = ~(np.abs(values) <= LARGEST)  # NaN compares False: caught here too
     if not bad.any():
         return
     i, j = np.argwhere(bad)[0]
-    if raw is None:
-        what = f"the value {float(values[i, j])!r} (NaN and inf are not allowed)"
+    value = float(values[i, j])
+    too_large = np.isfinite(value)
+    cell = None if raw is None else raw.iat[i, j]
+    text = str(cell).strip() if cell is not None else None
+    quoted = repr(value) if cell is None else repr(text)
+    if cell is not None and (text == "" or (not isinstance(cell, str) and pd.isna(cell))):
+        what = "an empty cell"
+    elif cell is not None and np.isnan(value) and text.lower() not in ("nan", "-nan", "+nan"):
+        what = f"the non-numeric value {text!r}"
+    elif too_large:
+        what = (f"the value {quoted}, larger in magnitude than {LARGEST:g} (its square "
+                "overflows: rescale the column)")
     else:
-        cell = raw.iat[i, j]
-        if pd.isna(cell) or str(cell).strip() == "":
-            what = "an empty cell"
-        elif np.isnan(values[i, j]) and str(cell).strip().lower() not in ("nan", "-nan", "+nan"):
-            what = f"the non-numeric value {str(cell)!r}"
-        else:
-            what = f"the value {str(cell)!r} (NaN and inf are not allowed)"
-    raise TrajectoryError(f"{path}: {what} at {_row(path, i)}, column {columns[j]!r}")
+        what = f"the value {quoted} (NaN and inf are not allowed)"
+    raise TrajectoryError(f"{path}: {what} at {describe_row(path, i)}, column {columns[j]!r}")
 
 
 def _numeric_frame(path: Path, frame: pd.DataFrame) -> np.ndarray:
@@ -145,7 +157,8 @@ def _open_csv(path: Path, names):
 
 
 def _open_parquet(path: Path, names):
-    import pyarrow.parquet as pq  # only parquet files need pyarrow
+    import pyarrow as pa  # only parquet files need pyarrow
+    import pyarrow.parquet as pq
 
     try:
         columns = tuple(pq.read_schema(path).names)
@@ -153,6 +166,16 @@ def _open_parquet(path: Path, names):
         raise TrajectoryError(f"{path}: cannot be read as Parquet: {error}") from error
 
     def read(selected):
+        schema = pq.read_schema(path)
+        for name in selected:
+            kind = schema.field(name).type
+            # text is converted cell by cell below, so that a bad cell can be quoted
+            if not (pa.types.is_integer(kind) or pa.types.is_floating(kind)
+                    or pa.types.is_decimal(kind) or pa.types.is_string(kind)
+                    or pa.types.is_large_string(kind)):
+                raise TrajectoryError(
+                    f"{path}: column {name!r} has the Parquet type {kind}, not numbers "
+                    "(one number per row and column)")
         try:
             frame = pd.read_parquet(path, columns=selected)
         except (OSError, ValueError) as error:
@@ -284,7 +307,7 @@ def _sample_rate(path: Path, time: np.ndarray, column: str, tolerance: float) ->
     if (step <= 0).any():
         i = int(np.argmax(step <= 0)) + 1
         raise TrajectoryError(
-            f"{path}: time column {column!r} does not increase at {_row(path, i)}: "
+            f"{path}: time column {column!r} does not increase at {describe_row(path, i)}: "
             f"{float(time[i])!r} follows {float(time[i - 1])!r}"
         )
     typical = float(np.median(step))
@@ -293,7 +316,7 @@ def _sample_rate(path: Path, time: np.ndarray, column: str, tolerance: float) ->
         i = int(np.argmax(deviation > tolerance)) + 1
         raise TrajectoryError(
             f"{path}: time column {column!r} is not uniformly sampled: the step into "
-            f"{_row(path, i)} is {float(step[i - 1])!r} but the median step is {typical!r} "
+            f"{describe_row(path, i)} is {float(step[i - 1])!r} but the median step is {typical!r} "
             f"(relative deviation {deviation[i - 1]:.3g} > rate_tolerance {tolerance:g})"
         )
     return (len(time) - 1) / float(time[-1] - time[0])
@@ -527,7 +550,7 @@ def save_trajectory(
     table.update({c: data[:, j] for j, c in enumerate(columns)})
 
     # mkstemp makes the file private; give it the mode a plain open would have.
-    mode = stat.S_IMODE(path.stat().st_mode) if path.exists() else 0o644
+    mode = stat.S_IMODE(path.stat().st_mode) if path.exists() else FILE_MODE
     fd, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
         with os.fdopen(fd, "wb") as fh:
