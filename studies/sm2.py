@@ -51,6 +51,8 @@ SIGNALS = {
     "joint": lambda op: op.joints,
     "velocity": lambda op: op.vz[:, None],
 }
+#: The code that simulates the operations, hashed into their cache entry's key.
+SIMULATION = ("hmmskill.worlds.sm2", "numpy", "mujoco", "dm_control")
 #: Where each run of the arm is drawn in the 3D view (m, world frame): side by side.
 RUN_OFFSETS = {"replay": (0.0, 0.0, 0.0), "best": (0.0, 1.4, 0.0), "worst": (0.0, -1.4, 0.0)}
 
@@ -178,7 +180,7 @@ def load_operations(study: Sm2Study, ctx: RunContext) -> list[sm2.Operation]:
                 log.info("simulated %d / %d operations", i + 1, study.n_operations)
         return to_arrays(operations)
 
-    return from_arrays(ctx.cache.get_or_make("sm2_operations", key, make))
+    return from_arrays(ctx.cache.get_or_make("sm2_operations", key, make, code=SIMULATION))
 
 
 def _data_rows(study: Sm2Study, operations, ctx: RunContext) -> None:

@@ -22,7 +22,13 @@ from hydra import compose, initialize_config_dir
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import open_dict
 
-from hmmskill.examples import EXPERT, OTHER, blend, operation, write_examples, write_style_set
+from hmmskill.examples import (
+    EXPERT,
+    OTHER,
+    blend,
+    operation,
+    write_examples,
+)
 from hmmskill.hmm import DiscreteHMM
 from hmmskill.io.recording import read_row_counts
 from hmmskill.io.trajectories import TrajectoryError, load_trajectory, save_trajectory
@@ -139,17 +145,6 @@ def run_app(*args, cwd):
 def results(run_dir: Path) -> pd.Series:
     table = pd.read_csv(run_dir / "results.csv")
     return table.set_index("quantity")["reproduced"]
-
-
-@pytest.fixture(scope="module")
-def styles(tmp_path_factory):
-    """Demonstrations, fresh runs of the same HMM, and runs of another HMM."""
-    root = tmp_path_factory.mktemp("styles")
-    rng = np.random.default_rng(7)
-    write_style_set(root / "demos", "demo", EXPERT, 10, 24.0, rng)
-    write_style_set(root / "fresh", "fresh", EXPERT, 8, 24.0, rng)
-    write_style_set(root / "other", "other", OTHER, 8, 24.0, rng)
-    return root
 
 
 def test_validate_readme_command_sigma_near_one_for_the_same_hmm(styles):

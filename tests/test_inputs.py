@@ -9,7 +9,7 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
-from test_byod import results, run_app, run_inprocess, styles  # noqa: F401  (fixture)
+from test_byod import results, run_app, run_inprocess
 
 from hmmskill.examples import operation
 from hmmskill.io.trajectories import TrajectoryError, load_trajectory, save_trajectory
@@ -148,7 +148,7 @@ def test_rank_checks_its_codebook_too(tmp_path):
 @pytest.mark.parametrize("study", ["validate", "rank", "toy", "sm2_cartesian", "driving"])
 @pytest.mark.parametrize("override, message", [
     ("study.hmm.floor=0.1", r"study.hmm.floor must be < 1 / study.encoder.n_levels = "),
-    ("study.encoder.n_levels=1", r"study.encoder.n_levels must be >= 2"),
+    ("study.encoder.n_levels=1", r"study.encoder(.|: )n_levels must be (an integer )?>= 2"),
 ])
 def test_encoder_and_hmm_settings_are_checked_together(tmp_path, study, override, message):
     with pytest.raises((InputError, ValueError), match=message):

@@ -1,18 +1,39 @@
-"""A disk cache of arrays keyed by the settings that made them.
+"""A disk cache of arrays keyed by the settings and the code that made them.
 
 An entry is a folder named by a hash of its key; it is built in a temporary folder and
 renamed into place when complete, so an interrupted run leaves no entry at all and a
 rerun (or a sweep restarted after a crash) redoes only what was not finished. Arrays are
-stored as ``.npz`` without pickle, beside a ``key.json`` saying what made them.
+stored as ``.npz`` without pickle, beside a ``key.json`` saying what made them and which
+arrays the entry holds.
+
+``code`` names the modules whose code made an entry (``"hmmskill.worlds.sm2"``, a
+module object, or a function): their source is hashed into the key, as
+``joblib.Memory`` hashes a function's code, so an edit to the simulation or the
+training can never be answered with the old code's arrays. A package counts with all
+its ``.py`` files; a module of another installed distribution counts by that
+distribution's version (``mujoco 3.1.6``), since its source may not be at hand.
+
+An entry that cannot be read back whole (a truncated or missing ``arrays.npz``, a
+``key.json`` that does not match it) is logged as damaged, removed and rebuilt.
 """
 
 from __future__ import annotations
 
+import functools
 import hashlib
+import importlib
+import importlib.metadata
+import inspect
 import json
 import logging
-from collections.abc import Callable, Mapping
+import os
+import shutil
+import uuid
+import zipfile
+import zlib
+from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
+from types import ModuleType
 
 import numpy as np
 
@@ -21,6 +42,12 @@ from .atomic import atomic_dir
 log = logging.getLogger(__name__)
 
 Arrays = dict[str, np.ndarray]
+Code = Iterable[ModuleType | str | Callable]
+
+#: the distribution whose modules (hmmskill, studies) are hashed by their source
+PROJECT = "hmmskill"
+#: what reading a damaged entry can raise
+DAMAGE = (OSError, EOFError, ValueError, KeyError, zipfile.BadZipFile, zlib.error)
 
 
 def cache_key(key: Mapping) -> str:
@@ -29,28 +56,135 @@ def cache_key(key: Mapping) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:20]
 
 
+def _module_files(module: ModuleType) -> list[Path]:
+    paths = getattr(module, "__path__", None)
+    if paths:  # a package: every .py file under it
+        return sorted(f for p in paths for f in Path(p).rglob("*.py"))
+    return [Path(module.__file__)]
+
+
+@functools.cache
+def _distributions(top: str) -> tuple[str, ...]:
+    return tuple(importlib.metadata.packages_distributions().get(top, ()))
+
+
+def _by_source(module: ModuleType) -> bool:
+    """Ours (or no installed distribution's): hashed by source, else by version."""
+    dists = _distributions(module.__name__.partition(".")[0])
+    return not dists or any(d.lower() == PROJECT for d in dists)
+
+
+def _version(module: ModuleType) -> str:
+    top = module.__name__.partition(".")[0]
+    for dist in _distributions(top):
+        try:
+            return f"{dist} {importlib.metadata.version(dist)}"
+        except importlib.metadata.PackageNotFoundError:
+            continue
+    return f"{top} {getattr(module, '__version__', 'unknown version')}"
+
+
+def code_digest(code: Code) -> str:
+    """A hash of the source of the given modules, packages or functions (see above)."""
+    digest = hashlib.sha256()
+    for item in code:
+        if isinstance(item, str):
+            item = importlib.import_module(item)
+        if isinstance(item, ModuleType):
+            name = item.__name__
+            if not _by_source(item):
+                digest.update(f"{name}: {_version(item)}\n".encode())
+                continue
+            root = Path(next(iter(getattr(item, "__path__", [])), Path(item.__file__).parent))
+            for path in _module_files(item):
+                digest.update(f"{name}/{path.relative_to(root).as_posix()}\n".encode())
+                digest.update(path.read_bytes())
+        elif callable(item):
+            digest.update(f"{item.__module__}.{item.__qualname__}\n".encode())
+            digest.update(inspect.getsource(item).encode())
+        else:
+            raise TypeError(f"code must hold modules, module names or functions, got {item!r}")
+    return digest.hexdigest()[:20]
+
+
+def _code_names(code: Code) -> list[str]:
+    return [item if isinstance(item, str) else
+            item.__name__ if isinstance(item, ModuleType) else
+            f"{item.__module__}.{item.__qualname__}" for item in code]
+
+
 class ArrayCache:
-    """``get_or_make(kind, key, make)``: load the entry for ``key`` or make and store it."""
+    """``get_or_make(kind, key, make, code=...)``: load the entry or make and store it."""
 
     def __init__(self, root: str | Path, enabled: bool = True):
         self.root = Path(root)
         self.enabled = enabled
 
-    def entry(self, kind: str, key: Mapping) -> Path:
-        return self.root / kind / cache_key(key)
+    def entry(self, kind: str, key: Mapping, code: Code = ()) -> Path:
+        """The entry's folder; ``code`` as given to ``get_or_make``."""
+        return self.root / kind / cache_key(self._full_key(key, tuple(code)))
 
-    def get_or_make(self, kind: str, key: Mapping, make: Callable[[], Arrays]) -> Arrays:
+    @staticmethod
+    def _full_key(key: Mapping, code: tuple) -> dict:
+        if not code:
+            return dict(key)
+        return {**key, "__code__": {"modules": _code_names(code), "hash": code_digest(code)}}
+
+    def get_or_make(self, kind: str, key: Mapping, make: Callable[[], Arrays],
+                    code: Code = ()) -> Arrays:
+        """The arrays ``make()`` returned for this ``key`` and ``code``, made at most once.
+
+        ``key``: the settings (JSON-able); ``code``: the modules whose source made the
+        arrays (see the module docstring), hashed into the key.
+        """
         if not self.enabled:
             return make()
-        folder = self.entry(kind, key)
-        if (folder / "arrays.npz").exists():
-            log.info("cache hit: %s %s", kind, folder.name)
-            with np.load(folder / "arrays.npz", allow_pickle=False) as data:
-                return {name: data[name] for name in data.files}
+        code = tuple(code)
+        full = self._full_key(key, code)
+        folder = self.root / kind / cache_key(full)
+        if folder.exists():
+            try:
+                arrays = self._load(folder)
+            except DAMAGE as error:
+                log.warning("cache: damaged entry %s %s (%s: %s), rebuilding", kind,
+                            folder.name, type(error).__name__, error)
+                _remove(folder)
+            else:
+                log.info("cache hit: %s %s", kind, folder.name)
+                return arrays
         arrays = make()
         with atomic_dir(folder) as tmp:
             np.savez(tmp / "arrays.npz", **arrays)
-            (tmp / "key.json").write_text(json.dumps(key, sort_keys=True, indent=1,
+            manifest = {"key": full, "arrays": {name: [str(np.asarray(a).dtype),
+                                                      list(np.shape(a))]
+                                                for name, a in arrays.items()}}
+            (tmp / "key.json").write_text(json.dumps(manifest, sort_keys=True, indent=1,
                                                      default=str))
         log.info("cached: %s %s", kind, folder.name)
         return arrays
+
+    @staticmethod
+    def _load(folder: Path) -> Arrays:
+        """Every array of an entry, read in full, checked against its manifest."""
+        manifest = json.loads((folder / "key.json").read_text())
+        with np.load(folder / "arrays.npz", allow_pickle=False) as data:
+            arrays = {name: data[name] for name in data.files}  # reads and CRC-checks all
+        if "arrays" not in manifest:  # an entry of the layout before manifests: whole
+            return arrays
+        expected = {name: (dtype, tuple(shape))
+                    for name, (dtype, shape) in manifest["arrays"].items()}
+        found = {name: (str(a.dtype), a.shape) for name, a in arrays.items()}
+        if found != expected:
+            raise ValueError(f"arrays.npz holds {sorted(found)} with other shapes or types "
+                             f"than key.json lists ({sorted(expected)})")
+        return arrays
+
+
+def _remove(folder: Path) -> None:
+    """Move a damaged entry aside (atomically, so no reader sees half of it), then delete."""
+    aside = folder.with_name(f".{folder.name}.{uuid.uuid4().hex[:6]}.damaged.part")
+    try:
+        os.rename(folder, aside)
+    except FileNotFoundError:  # another process removed it first
+        return
+    shutil.rmtree(aside, ignore_errors=True)
