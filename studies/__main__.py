@@ -1,4 +1,8 @@
-"""``python -m studies study=NAME [scale=smoke] [overrides]``; add ``--multirun`` to sweep.
+"""``hmmskill study=NAME [scale=smoke] [overrides]`` (or ``python -m studies ...``);
+add ``--multirun`` to sweep, ``--help`` for the studies and their keys.
+
+The configuration is ``studies/conf`` (in the repository a link to the top-level
+``conf/``; in a built wheel, a copy), so an installed package finds it too.
 
 ``data.KEY=...`` is short for ``study.data.KEY=...`` (the own-data studies ``validate``
 and ``rank``), and ``data.compare.NAME=...`` adds a named comparison set, so that
@@ -6,9 +10,11 @@ and ``rank``), and ``data.compare.NAME=...`` adds a named comparison set, so tha
 data.compare.policy='rollouts/*.csv'`` reads as a person would write it.
 """
 
+import logging
 import os
 import re
 import sys
+from pathlib import Path
 
 # One BLAS/OpenMP thread per study process, set before numpy loads: the same config and
 # seed then give the same numbers whether a job runs alone or beside others (a
@@ -23,7 +29,14 @@ from hmmskill.io.trajectories import TrajectoryError
 from studies.app import InputError, run_study
 from studies.config import register
 
+_handlers = list(logging.root.handlers)
 register()  # at import: launchers' worker processes compose configs too
+# absl (imported by dm_control) calls logging.basicConfig() on its first message, which
+# gives the root logger a second handler: every Hydra line (--info too) printed twice.
+# Hydra configures the logging it wants; drop what the imports added.
+for _handler in logging.root.handlers:
+    if _handler not in _handlers:
+        logging.root.removeHandler(_handler)
 
 _SHORT = re.compile(r"^(\+{0,2}|~)data\.(compare\.)?")
 
@@ -39,7 +52,12 @@ def expand_short_override(arg: str) -> str:
     return f"{prefix}study.data.{compare or ''}{arg[match.end():]}"
 
 
-@hydra.main(version_base="1.3", config_path="../conf", config_name="config")
+#: an absolute path: the console script is a module, for which Hydra would otherwise
+#: look for an importable package ``studies.conf``
+CONFIG_DIR = str(Path(__file__).resolve().parent / "conf")
+
+
+@hydra.main(version_base="1.3", config_path=CONFIG_DIR, config_name="config")
 def main(cfg: DictConfig) -> None:
     try:
         run_study(cfg)
@@ -49,6 +67,11 @@ def main(cfg: DictConfig) -> None:
         raise SystemExit(1) from None
 
 
-if __name__ == "__main__":
+def cli() -> None:
+    """The ``hmmskill`` command (a console script), the same as ``python -m studies``."""
     sys.argv[1:] = [expand_short_override(a) for a in sys.argv[1:]]
     main()
+
+
+if __name__ == "__main__":
+    cli()

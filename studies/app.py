@@ -9,16 +9,19 @@ from __future__ import annotations
 
 import hashlib
 import logging
+import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 from hydra.core.hydra_config import HydraConfig
+from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 
 from hmmskill.io.cache import ArrayCache
 from hmmskill.io.figures import save_figure
+from hmmskill.io.progress import set_job
 from hmmskill.io.recording import Recording
 from hmmskill.io.results import ResultTable
 
@@ -75,9 +78,21 @@ def resolve(cfg: DictConfig):
     return config.study, config.scale
 
 
+def _progress_line(hydra) -> None:
+    """In a sweep, each job's bars get a label and, among parallel jobs, a line of their own."""
+    if hydra.mode != RunMode.MULTIRUN:
+        set_job()
+        return
+    n_jobs = hydra.launcher.get("n_jobs") if hydra.get("launcher") else None
+    parallel = n_jobs if isinstance(n_jobs, int) and n_jobs > 0 else os.cpu_count() or 1
+    num = int(hydra.job.num)
+    set_job(f"job {num}: ", num % parallel if n_jobs is not None else None)
+
+
 def run_study(cfg: DictConfig) -> Path:
     study, scale = resolve(cfg)
     output_dir = Path(HydraConfig.get().runtime.output_dir)
+    _progress_line(HydraConfig.get())
     module = study_modules()[study.name]
     log.info("study %s at scale %s, seed %d -> %s", study.name, scale.name, cfg.seed,
              output_dir)

@@ -26,6 +26,7 @@ from omegaconf import MISSING, OmegaConf
 
 from hmmskill.encoding import SymbolEncoder
 from hmmskill.hmm import DiscreteHMM
+from hmmskill.io.progress import progress
 from hmmskill.spectra import Normalizer, short_time_spectra
 
 SCALES = ("paper", "smoke")
@@ -126,9 +127,18 @@ class HMMConfig:
         return DiscreteHMM(self.n_states, n_symbols, self.topology, self.max_jump,
                            random_state=random_state, backend=self.backend)
 
-    def fit(self, model: DiscreteHMM, sequences, **kwargs) -> DiscreteHMM:
-        return model.fit(sequences, n_iter=self.n_iter, tol=self.tol, floor=self.floor,
-                         **kwargs)
+    def fit(self, model: DiscreteHMM, sequences, callback=None, what: str = "",
+            **kwargs) -> DiscreteHMM:
+        """Baum-Welch with these settings, a progress bar per iteration on a terminal."""
+        with progress(desc=f"Baum-Welch{' ' + what if what else ''}", total=self.n_iter,
+                      unit="iteration") as bar:
+            def step(k, hmm):
+                bar.update()
+                if callback is not None:
+                    callback(k, hmm)
+
+            return model.fit(sequences, n_iter=self.n_iter, tol=self.tol,
+                             floor=self.floor, callback=step, **kwargs)
 
 
 def check_model(study, prefix: str = "study") -> None:

@@ -33,6 +33,7 @@ from scipy.stats import spearmanr
 
 from hmmskill.io.atomic import atomic_path
 from hmmskill.io.figures import ranking_plot
+from hmmskill.io.progress import progress
 from hmmskill.metrics import free_parameters, iterations_to_converge, roc_auc
 from hmmskill.monitor import alarm_starts, score_alarms, window_end_samples
 from hmmskill.worlds import sm2
@@ -173,7 +174,8 @@ def load_operations(study: Sm2Study, ctx: RunContext) -> list[sm2.Operation]:
 
     def make():
         operations = []
-        for i in range(study.n_operations):
+        for i in progress(range(study.n_operations), desc="simulating operations",
+                          unit="operation"):
             operations.append(sm2.record_operation(i, params, seed, world, ik_params,
                                                    study.max_duration))
             if (i + 1) % 10 == 0 or i + 1 == study.n_operations:

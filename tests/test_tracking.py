@@ -281,3 +281,42 @@ def test_a_negative_seed_is_one_error_line(tmp_path):
     assert proc.returncode == 1
     assert proc.stderr.strip() == "error: seed must be >= 0, got -1"
     assert not (tmp_path / "run" / "results.csv").exists()
+
+
+# ------------------------------------------------------------------ file modes
+def test_every_file_a_run_writes_follows_the_umask(tmp_path):
+    """Results, figures, report, recording, tables and cache entries get the mode a
+    plain open() gives under the user's umask (0o002: group-writable, as on a shared
+    cluster), not mkstemp's 0600."""
+    from hmmskill.examples import write_examples
+
+    write_examples(tmp_path / "ex", n_demos=4, n_rollouts=3, n_other=2, seconds=20,
+                   n_operations=4, n_sluggish=1)
+    env = dict(os.environ, MUJOCO_GL="egl", HYDRA_FULL_ERROR="0")
+    script = (
+        "import numpy as np, sys\n"
+        "from hmmskill.io.cache import ArrayCache\n"
+        "from hmmskill.io.trajectories import save_trajectory\n"
+        "ArrayCache('cache').get_or_make('k', {'a': 1}, lambda: {'x': np.ones(3)},"
+        " code=('hmmskill.io.cache',))\n"
+        "save_trajectory('saved.csv', np.ones((3, 1)), ('x',))\n")
+    runs = [
+        [sys.executable, "-c", script],
+        [sys.executable, "-m", "studies", "study=validate", "scale=smoke",
+         f"data.source={tmp_path / 'ex' / 'demos'}",
+         f"data.compare.policy={tmp_path / 'ex' / 'rollouts'}", "study.n_boot=20",
+         "hydra.run.dir=run"],
+    ]
+    for args in runs:
+        proc = subprocess.run(args, cwd=tmp_path, env=env, capture_output=True, text=True,
+                              timeout=300, umask=0o002)
+        assert proc.returncode == 0, proc.stderr[-3000:]
+    run = tmp_path / "run"
+    files = [run / n for n in ("results.csv", "report.md", "recording.rrd", "scores.csv",
+                               "figures/sigma_heatmap.png", ".hydra/config.yaml")]
+    files += [tmp_path / "saved.csv", *(tmp_path / "cache").rglob("*.*")]
+    assert len(files) >= 9
+    for path in files:
+        assert file_mode(path) == 0o664, path
+    for folder in (run / "figures", *(p for p in (tmp_path / "cache").rglob("*") if p.is_dir())):
+        assert file_mode(folder) == 0o775, folder
