@@ -10,22 +10,29 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hmmskill.spectra import FFT_MODES, SPECTRA, Normalizer, n_windows, short_time_spectra
+from hmmskill._estimator import Estimator, is_int
+from hmmskill.spectra import (
+    FFT_MODES,
+    SPECTRA,
+    Normalizer,
+    n_windows,
+    short_time_spectra,
+)
 from hmmskill.vq import LBG
 
 LAYOUTS = ("joined", "streams")
 
 
 @dataclass
-class SymbolEncoder:
-    """Encode (t, d) trajectories as symbol sequences (scikit-learn conventions).
+class SymbolEncoder(Estimator):
+    """Encode (t, d) trajectories as symbol sequences (a scikit-learn estimator).
 
     Settings: `window` K and `hop` (default K // 2, 50% overlap) of the Hamming
     windows; `spectrum` "amplitude" (paper 001) or "power" (paper 000); `fft_mode`
     "twosided" (K values per dimension, paper 001's 16 for K = 16) or "onesided"
     (K // 2 + 1); `layout` "joined" (one vector of d * F values per window, one
     codebook: paper 000) or "streams" (one codebook per dimension: paper 001's
-    joint space); `n_levels` codewords per codebook and the LBG settings `tol`,
+    joint space); `n_levels` (>= 2) codewords per codebook and the LBG settings `tol`,
     `max_iter`, `split_eps`; `random_state` seeds the codebooks' splits.
 
     `fit(trajectories)` learns `normalizer_` (on the source, applied unchanged to
@@ -47,9 +54,13 @@ class SymbolEncoder:
     random_state: int | np.random.Generator | None = None
 
     def __post_init__(self) -> None:
-        if not isinstance(self.window, (int, np.integer)) or self.window < 2:
+        self._check_settings()
+
+    def _check_settings(self) -> None:
+        """Checked at construction and again by `fit` (`set_params` does not check)."""
+        if not is_int(self.window) or self.window < 2:
             raise ValueError(f"window must be an integer >= 2, got {self.window!r}")
-        if self.hop is not None and (not isinstance(self.hop, (int, np.integer)) or self.hop < 1):
+        if self.hop is not None and (not is_int(self.hop) or self.hop < 1):
             raise ValueError(f"hop must be None or an integer >= 1, got {self.hop!r}")
         for field, value, allowed in (
             ("spectrum", self.spectrum, SPECTRA),
@@ -70,7 +81,7 @@ class SymbolEncoder:
         """Symbols (windows) from t samples: floor((t - window) / hop) + 1, 0 if t < window."""
         return n_windows(t, self.window, self.effective_hop)
 
-    def fit(self, trajectories: list[np.ndarray]) -> "SymbolEncoder":
+    def fit(self, trajectories: list[np.ndarray]) -> SymbolEncoder:
         """Fit the normalizer and the codebook(s) on the source trajectories."""
         self._fit(trajectories)
         return self
@@ -84,18 +95,25 @@ class SymbolEncoder:
         """Symbols of each trajectory; all are checked before any is encoded."""
         self._check_fitted()
         checked = check_trajectories(trajectories, self.window, self.n_dims_)
-        return [self._encode(self._spectra(x)) for x in checked]
+        spectra = [self._spectra(x, i) for i, x in enumerate(checked)]
+        return [self._encode(s, i) for i, s in enumerate(spectra)]
 
     def fit_transform(self, trajectories: list[np.ndarray]) -> list[np.ndarray]:
         """Fit on the trajectories and return their symbols."""
-        return [self._encode(s) for s in self._fit(trajectories)]
+        return [self._encode(s, i) for i, s in enumerate(self._fit(trajectories))]
 
     def _fit(self, trajectories):
+        self._check_settings()
+        # Checked here, not at construction: LBG itself allows one level (a config
+        # layer may check it earlier, with its own key).
+        if not is_int(self.n_levels) or self.n_levels < 2:
+            raise ValueError(f"n_levels must be an integer >= 2 (one codeword gives every "
+                             f"window the same symbol), got {self.n_levels!r}")
         checked = check_trajectories(trajectories, self.window)
         self.__dict__.pop("codebooks_", None)  # a failed refit leaves the encoder unfitted
         self.n_dims_ = checked[0].shape[1]
         self.normalizer_ = Normalizer().fit(checked)
-        spectra = [self._spectra(x) for x in checked]
+        spectra = [self._spectra(x, i) for i, x in enumerate(checked)]
         pooled = np.concatenate(spectra, axis=0)  # (sum T, d, F)
         if self.layout == "joined":
             groups = [pooled.reshape(len(pooled), -1)]
@@ -108,7 +126,8 @@ class SymbolEncoder:
                 codebooks.append(self._lbg(rng).fit(X))
             except ValueError as err:
                 name = "the joined spectra" if self.layout == "joined" else f"stream {r}"
-                raise ValueError(f"codebook of {name}: {err}") from err
+                raise ValueError(f"codebook of {name}: {err}; lower n_levels or fit on "
+                                 "more (or more varied) trajectories") from err
         self.codebooks_ = codebooks
         self.n_streams_ = len(groups)
         sizes = [len(cb.codebook_) for cb in self.codebooks_]
@@ -118,15 +137,27 @@ class SymbolEncoder:
     def _lbg(self, rng) -> LBG:
         return LBG(self.n_levels, self.tol, self.max_iter, self.split_eps, rng)
 
-    def _spectra(self, x):
-        return short_time_spectra(
-            self.normalizer_.transform(x), self.window, self.effective_hop, self.spectrum, self.fft_mode
-        )
+    def _spectra(self, x, i: int):
+        """Spectra of trajectory i, whose power or amplitude must not overflow."""
+        with np.errstate(over="ignore"):  # an overflow is the error below
+            spectra = short_time_spectra(self.normalizer_.transform(x), self.window,
+                                         self.effective_hop, self.spectrum, self.fft_mode)
+        if not np.isfinite(spectra).all():
+            raise ValueError(
+                f"trajectory {i}: its {self.spectrum} spectra overflow (largest normalized "
+                f"value {np.abs(self.normalizer_.transform(x)).max():.3g}); its values are "
+                "far outside the source's range (other units?)"
+            )
+        return spectra
 
-    def _encode(self, spectra):
-        if self.layout == "joined":
-            return self.codebooks_[0].encode(spectra.reshape(len(spectra), -1))
-        return np.stack([cb.encode(spectra[:, r, :]) for r, cb in enumerate(self.codebooks_)], 1)
+    def _encode(self, spectra, i: int):
+        try:
+            if self.layout == "joined":
+                return self.codebooks_[0].encode(spectra.reshape(len(spectra), -1))
+            return np.stack([cb.encode(spectra[:, r, :])
+                             for r, cb in enumerate(self.codebooks_)], 1)
+        except ValueError as err:
+            raise ValueError(f"trajectory {i} (rows are its windows): {err}") from err
 
     def _check_fitted(self) -> None:
         if not hasattr(self, "codebooks_"):
@@ -138,10 +169,11 @@ def check_trajectories(
 ) -> list[np.ndarray]:
     """Validate a list of (t, d) trajectories and return them as float arrays.
 
-    Raises TypeError for a non-list or a non-numeric trajectory, ValueError for an
-    empty list, a trajectory that is not 2-D or has no column, a dimension that
-    differs from `n_dims` (or from the first trajectory's), fewer samples than
-    `window`, or a NaN / infinite sample; each message names the trajectory index.
+    Raises TypeError for a non-list, or a non-numeric, complex or masked trajectory;
+    ValueError for an empty list, a trajectory that is not 2-D or has no column, a
+    dimension that differs from `n_dims` (or from the first trajectory's), fewer
+    samples than `window`, or a NaN / infinite sample; each message names the
+    trajectory index.
     """
     if isinstance(trajectories, np.ndarray) or not isinstance(trajectories, (list, tuple)):
         raise TypeError(
@@ -152,6 +184,12 @@ def check_trajectories(
         raise ValueError("trajectories is an empty list")
     checked = []
     for i, x in enumerate(trajectories):
+        if isinstance(x, np.ma.MaskedArray):
+            raise TypeError(f"trajectory {i} is a masked array; the encoder does not model "
+                            "missing samples: fill them or cut the trajectory there")
+        if np.iscomplexobj(x):
+            raise TypeError(f"trajectory {i} is complex; the encoder takes real signals "
+                            "(pass the real part, or the magnitude, as you intend)")
         try:
             x = np.asarray(x, dtype=float)
         except (TypeError, ValueError) as err:

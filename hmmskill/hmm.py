@@ -6,27 +6,108 @@ probabilities (Eqs. 10, 14, 15); Baum-Welch re-estimates each stream's output ma
 from the same state posteriors (Eqs. 17-19). After each iteration the output
 probabilities are floored and renormalized (section 5.1), so that symbols never seen in
 training keep a finite score.
+
+The estimator follows scikit-learn's contract (settings in the constructor, ``fit``
+returns self, learned attributes end in ``_``) and hmmlearn's conventions: sequences
+as a list of arrays, or all samples in one array cut by ``lengths``; ``params`` /
+``init_params`` name the parameters (``s`` start, ``t`` transitions, ``e`` emissions)
+that training updates / initializes; ``monitor_`` keeps the convergence history.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import sys
 import tempfile
 import zipfile
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from . import _kernels
+from ._estimator import Estimator, is_int, is_real
+from .metrics import free_parameters
 from .topology import TOPOLOGIES, random_stochastic, start_mask, transition_mask
 
 FORMAT_NAME = "hmmskill.DiscreteHMM"
 FORMAT_VERSION = 1
 _SUM_TOL = 1e-6
 BACKENDS = ("numba", "numba_parallel", "numpy")
+PARAMS = "ste"  # start, transitions, emissions (hmmlearn's letters)
+_PARAM_NAMES = ("startprob_", "transmat_", "emissionprob_")
+#: Keyword arguments ``fit`` accepts in place of the constructor's settings.
+FIT_OVERRIDES = ("n_iter", "tol", "floor", "init_params", "init")
+#: Training settings a saved model keeps (the seed, backend and verbosity are the user's).
+_SAVED_SETTINGS = ("n_iter", "tol", "floor", "n_init", "params", "init_params")
+
+
+def refuse_masked(X, name: str) -> None:
+    """A masked array's mask would be dropped silently by ``np.asarray``: refuse it."""
+    if isinstance(X, np.ma.MaskedArray):
+        raise TypeError(
+            f"{name} is a masked array; DiscreteHMM does not model missing samples: "
+            "drop them (cut the sequence there) or fill them before fitting or scoring"
+        )
+
+
+def _alphabet_sizes(n_symbols) -> tuple[int, ...]:
+    """``n_symbols`` (an int, or a list of ints, one per stream) as a checked tuple."""
+    if is_int(n_symbols):
+        sizes = (n_symbols,)
+    elif isinstance(n_symbols, (list, tuple, np.ndarray)) and np.ndim(n_symbols) == 1:
+        sizes = tuple(n_symbols)
+    else:
+        sizes = ()
+    if not sizes or not all(is_int(m) and m >= 1 for m in sizes):
+        raise ValueError(
+            "n_symbols must be a positive int or a non-empty list of positive ints "
+            f"(one per stream), got {n_symbols!r}"
+        )
+    return tuple(int(m) for m in sizes)
+
+
+def _check_letters(value, name: str) -> None:
+    if not isinstance(value, str) or set(value) - set(PARAMS):
+        raise ValueError(
+            f"{name} must be a string of the letters {PARAMS!r} (s start, t transitions, "
+            f"e emissions), got {value!r}"
+        )
+
+
+@dataclass
+class ConvergenceMonitor:
+    """Training log-likelihood per iteration and the stopping rule (hmmlearn's monitor).
+
+    ``history[k]`` is the total log-likelihood under the parameters at the start of
+    iteration k. Training stops once an iteration gains less than ``tol`` (never with
+    ``tol=None``); ``verbose`` prints each iteration to stderr as hmmlearn does.
+    """
+
+    tol: float | None
+    n_iter: int
+    verbose: bool = False
+    history: list[float] = field(default_factory=list)
+
+    @property
+    def iter(self) -> int:
+        return len(self.history)
+
+    @property
+    def converged(self) -> bool:
+        """True when the last iteration gained less than ``tol``."""
+        return (self.tol is not None and len(self.history) > 1
+                and self.history[-1] - self.history[-2] < self.tol)
+
+    def report(self, loglik: float) -> bool:
+        """Record one iteration's log-likelihood; True once converged."""
+        if self.verbose:
+            delta = loglik - self.history[-1] if self.history else float("nan")
+            print(f"{self.iter:>10d} {loglik:>16.8f} {delta:>+16.8f}", file=sys.stderr)
+        self.history.append(float(loglik))
+        return self.converged
 
 
 @dataclass
@@ -39,7 +120,7 @@ class SufficientStats:
     loglik: float
     n_sequences: int
 
-    def __add__(self, other: "SufficientStats") -> "SufficientStats":
+    def __add__(self, other: SufficientStats) -> SufficientStats:
         return SufficientStats(
             self.start + other.start,
             self.trans + other.trans,
@@ -49,24 +130,39 @@ class SufficientStats:
         )
 
 
-class DiscreteHMM:
+class DiscreteHMM(Estimator):
     """Discrete HMM with R symbol streams and a Bakis or ergodic topology.
 
     Parameters
     ----------
     n_states : number of hidden states N.
-    n_symbols : alphabet size M (one stream) or a sequence of R alphabet sizes.
+    n_symbols : alphabet size M (one stream) or a list of R alphabet sizes.
     topology : ``"bakis"`` (left-right, paper 001 Eqs. 5-7) or ``"ergodic"``.
     max_jump : Bakis only: how many states ahead a transition may go (2 in the paper).
-    random_state : seed or Generator for the random initial transition matrix.
+    random_state : seed or Generator for the random initial transition matrices.
     backend : ``"numba"`` (compiled scaled loops, one thread; the default),
         ``"numba_parallel"`` (the same, sequences on numba's threads) or ``"numpy"``
         (chunked scans vectorized across sequences and time, no compiler). All give
         the same numbers to round-off; the benchmark study times them.
+    n_iter : most Baum-Welch iterations per restart.
+    tol : stop once an iteration gains less than this in total log-likelihood
+        (``None``: always run ``n_iter``).
+    floor : least output probability after each M-step (paper 001, section 5.1),
+        in ``[0, 1 / max(n_symbols))``.
+    n_init : random restarts (different initial transition matrices); the one with
+        the highest final training log-likelihood is kept.
+    params, init_params : letters of the parameters that training updates and that
+        ``fit`` initializes (``s`` start, ``t`` transitions, ``e`` emissions); one
+        left out of ``init_params`` must be set by hand before ``fit``.
+    verbose : print each iteration's log-likelihood and gain to stderr.
 
     Learned (or set by hand): ``startprob_`` (N,), ``transmat_`` (N, N),
-    ``emissionprob_`` (list of R arrays (N, M_r)), and after ``fit`` also ``history_``
-    (total training log-likelihood per iteration) and ``n_iter_``.
+    ``emissionprob_`` (list of R arrays (N, M_r)); after ``fit`` also ``monitor_``,
+    ``history_`` (its history as an array), ``n_iter_`` and ``converged_``.
+
+    Sequences: a list of arrays, each (T,) for one stream or (T, R); or, as in
+    hmmlearn, all samples in one array (n,) or (n, R) with ``lengths`` (one sequence
+    if ``lengths`` is None and X is not a list).
     """
 
     def __init__(
@@ -77,6 +173,13 @@ class DiscreteHMM:
         max_jump: int = 2,
         random_state: int | np.random.Generator | None = None,
         backend: str = "numba",
+        n_iter: int = 15,
+        tol: float | None = 1e-2,
+        floor: float = 1e-4,
+        n_init: int = 1,
+        params: str = PARAMS,
+        init_params: str = PARAMS,
+        verbose: bool = False,
     ):
         self.n_states = n_states
         self.n_symbols = n_symbols
@@ -84,26 +187,53 @@ class DiscreteHMM:
         self.max_jump = max_jump
         self.random_state = random_state
         self.backend = backend
+        self.n_iter = n_iter
+        self.tol = tol
+        self.floor = floor
+        self.n_init = n_init
+        self.params = params
+        self.init_params = init_params
+        self.verbose = verbose
         self._check_settings()
 
     # ------------------------------------------------------------------ settings
-    def _check_settings(self) -> None:
-        if not isinstance(self.n_states, (int, np.integer)) or self.n_states < 1:
-            raise ValueError(f"n_states must be a positive int, got {self.n_states!r}")
-        sizes = self.alphabet_sizes
-        if not sizes or any(m < 1 for m in sizes):
-            raise ValueError(f"n_symbols must be positive, got {self.n_symbols!r}")
-        if self.topology not in TOPOLOGIES:
-            raise ValueError(f"topology must be one of {TOPOLOGIES}, got {self.topology!r}")
-        if not isinstance(self.max_jump, (int, np.integer)) or self.max_jump < 1:
-            raise ValueError(f"max_jump must be an int >= 1, got {self.max_jump!r}")
-        if self.backend not in BACKENDS:
-            raise ValueError(f"backend must be one of {BACKENDS}, got {self.backend!r}")
+    def _check_settings(self, **overrides) -> dict:
+        """All settings (with ``fit``'s overrides) checked; returns them by name."""
+        s = {**self.get_params(), **overrides}
+        if not is_int(s["n_states"]) or s["n_states"] < 1:
+            raise ValueError(f"n_states must be a positive int, got {s['n_states']!r}")
+        sizes = _alphabet_sizes(s["n_symbols"])
+        if s["topology"] not in TOPOLOGIES:
+            raise ValueError(f"topology must be one of {TOPOLOGIES}, got {s['topology']!r}")
+        if not is_int(s["max_jump"]) or s["max_jump"] < 1:
+            raise ValueError(f"max_jump must be an int >= 1, got {s['max_jump']!r}")
+        if s["backend"] not in BACKENDS:
+            raise ValueError(f"backend must be one of {BACKENDS}, got {s['backend']!r}")
+        for name in ("n_iter", "n_init"):
+            if not is_int(s[name]) or s[name] < 1:
+                raise ValueError(f"{name} must be an int >= 1, got {s[name]!r}")
+        tol = s["tol"]
+        if tol is not None and (not is_real(tol) or np.isnan(tol)):
+            raise ValueError(f"tol must be a number or None, got {tol!r}")
+        max_floor = 1.0 / max(sizes)
+        floor = s["floor"]
+        if not is_real(floor) or not 0.0 <= floor < max_floor:
+            raise ValueError(
+                f"floor must be in [0, 1/{max(sizes)} = {max_floor:g}) for "
+                f"n_symbols={s['n_symbols']!r} (a floor of 1/M makes every output "
+                f"probability uniform), got {floor!r}"
+            )
+        _check_letters(s["params"], "params")
+        _check_letters(s["init_params"], "init_params")
+        if not isinstance(s["verbose"], (bool, np.bool_, int)):
+            raise TypeError(f"verbose must be a bool, got {s['verbose']!r}")
+        return s
 
     def _forward_loglik(self, E, lengths):
         if self.backend == "numpy":
             return _kernels.forward_loglik(E, self.startprob_, self.transmat_, lengths)
-        from . import _kernels_numba  # imported late: loading compiled code costs a moment
+        # Imported late: loading compiled code costs a moment.
+        from . import _kernels_numba
 
         return _kernels_numba.forward_loglik(E, self.startprob_, self.transmat_, lengths,
                                              parallel=self.backend == "numba_parallel")
@@ -119,9 +249,7 @@ class DiscreteHMM:
     @property
     def alphabet_sizes(self) -> tuple[int, ...]:
         """Alphabet size of every stream, as a tuple of R ints."""
-        if isinstance(self.n_symbols, (int, np.integer)):
-            return (int(self.n_symbols),)
-        return tuple(int(m) for m in self.n_symbols)
+        return _alphabet_sizes(self.n_symbols)
 
     @property
     def n_streams(self) -> int:
@@ -134,6 +262,7 @@ class DiscreteHMM:
     # ------------------------------------------------------------------ validation
     def _as_symbols(self, sequence, name: str = "sequence") -> np.ndarray:
         """One sequence as an int64 (T, R) array, or a ValueError naming what is wrong."""
+        refuse_masked(sequence, name)
         arr = np.asarray(sequence)
         R = self.n_streams
         if arr.ndim == 1 and R == 1:
@@ -167,22 +296,23 @@ class DiscreteHMM:
                 )
         return arr
 
-    def _validated(self, sequences) -> tuple[np.ndarray, np.ndarray]:
+    def _validated(self, X, lengths=None, name: str = "X") -> tuple[np.ndarray, np.ndarray]:
         """All sequences as one int64 (sum T, R) array and their lengths, checked.
 
-        The common case (integer arrays of the right shape, symbols in range) is checked
-        on the joined array in one pass; only when something is wrong does each sequence
-        get the slow, precise check that names it.
+        X is a list of sequences, or all samples in one array cut by ``lengths`` (see the
+        class docstring). The common case (integer arrays of the right shape, symbols in
+        range) is checked on the joined array in one pass; only when something is wrong
+        does each sequence get the slow, precise check that names it.
         """
-        if isinstance(sequences, np.ndarray) or not isinstance(sequences, Sequence):
-            raise TypeError(
-                "sequences must be a list of symbol arrays (one per observation sequence); "
-                f"got {type(sequences).__name__}"
-            )
-        if len(sequences) == 0:
-            raise ValueError("sequences is empty")
+        refuse_masked(X, name)
+        if lengths is not None or not isinstance(X, (list, tuple)):
+            X = self._cut(np.asarray(X), lengths, name)
+        if len(X) == 0:
+            raise ValueError(f"{name} is empty: no sequence to fit or score")
+        for i, x in enumerate(X):
+            refuse_masked(x, f"{name}[{i}]")
         R = self.n_streams
-        arrays = [np.asarray(s) for s in sequences]
+        arrays = [np.asarray(s) for s in X]
         plain = all(a.dtype.kind in "iu" and a.size and
                     (a.shape[1:] == (R,) if a.ndim == 2 else (a.ndim == 1 and R == 1))
                     for a in arrays)
@@ -192,15 +322,35 @@ class DiscreteHMM:
             sizes = np.asarray(self.alphabet_sizes)
             if flat.min(initial=0) >= 0 and np.all(flat.max(axis=0) < sizes):
                 return flat, np.array([len(a) for a in arrays], dtype=np.int64)
-        checked = [self._as_symbols(a, f"sequence {i}") for i, a in enumerate(arrays)]
+        checked = [self._as_symbols(a, f"{name}: sequence {i}") for i, a in enumerate(arrays)]
         return np.concatenate(checked), np.array([len(a) for a in checked], dtype=np.int64)
 
+    @staticmethod
+    def _cut(X: np.ndarray, lengths, name: str) -> list[np.ndarray]:
+        """hmmlearn's layout: the sequences of X (n,) or (n, R), ``lengths`` long."""
+        if X.ndim not in (1, 2):
+            raise ValueError(f"{name} must be (n,) or (n, n_streams) with lengths, got "
+                             f"shape {X.shape}")
+        if lengths is None:
+            return [X]
+        lens = np.asarray(lengths)
+        if (lens.ndim != 1 or lens.size == 0 or not np.issubdtype(lens.dtype, np.integer)
+                or (lens < 1).any()):
+            raise ValueError(f"lengths must be a non-empty list of ints >= 1, got {lengths!r}")
+        if lens.sum() != len(X):
+            raise ValueError(f"lengths sum to {int(lens.sum())}, but {name} has {len(X)} samples")
+        return np.split(X, np.cumsum(lens)[:-1])
+
     def _check_params(self) -> None:
-        """Check hand-set or loaded parameters: shapes, non-negative, rows sum to one."""
+        """Check hand-set or loaded parameters: shapes, non-negative, rows sum to one,
+        zero wherever the topology allows no start or transition."""
         N = self.n_states
-        for name in ("startprob_", "transmat_", "emissionprob_"):
+        for name, letter in zip(_PARAM_NAMES, PARAMS):
             if not hasattr(self, name):
-                raise RuntimeError(f"{name} is not set: call fit() or set it first")
+                raise RuntimeError(
+                    f"{name} is not set: call fit() (with {letter!r} in init_params) or "
+                    "set it first"
+                )
         checks = [("startprob_", np.asarray(self.startprob_, float), (N,))]
         checks.append(("transmat_", np.asarray(self.transmat_, float), (N, N)))
         if len(self.emissionprob_) != self.n_streams:
@@ -221,12 +371,21 @@ class DiscreteHMM:
                 where = "" if arr.ndim == 1 else f" (row {int(np.flatnonzero(bad)[0])})"
                 value = float(np.atleast_1d(sums)[np.flatnonzero(np.atleast_1d(bad))[0]])
                 raise ValueError(f"{name} must sum to one{where}; it sums to {value:.6g}")
+        for (name, arr, _), allowed in zip(checks, (start_mask(N, self.topology),
+                                                    self.transmat_mask)):
+            outside = np.argwhere((arr != 0) & ~allowed)
+            if len(outside):
+                raise ValueError(
+                    f"{name} is non-zero at {tuple(int(i) for i in outside[0])}, which the "
+                    f"{self.topology} topology (max_jump={self.max_jump}) does not allow"
+                )
         self.startprob_ = checks[0][1]
         self.transmat_ = checks[1][1]
         self.emissionprob_ = [c[1] for c in checks[2:]]
 
     # ------------------------------------------------------------------ core passes
-    def _accumulate(self, flat: np.ndarray, lengths: np.ndarray) -> SufficientStats:
+    def _checked_posteriors(self, flat: np.ndarray, lengths: np.ndarray):
+        """(loglik, gamma, xi_sum) of the sequences; one of probability zero is an error."""
         E = _kernels.emission_likelihoods(self.emissionprob_, flat)
         loglik, gamma, xi_sum = self._posteriors(E, lengths)
         impossible = ~np.isfinite(loglik)
@@ -236,6 +395,10 @@ class DiscreteHMM:
                 f"sequence {i} has probability zero under the current model (a symbol "
                 "or transition it needs has probability 0); use floor > 0"
             )
+        return loglik, gamma, xi_sum
+
+    def _accumulate(self, flat: np.ndarray, lengths: np.ndarray) -> SufficientStats:
+        loglik, gamma, xi_sum = self._checked_posteriors(flat, lengths)
         emit = []
         for r, m in enumerate(self.alphabet_sizes):
             counts = np.stack(
@@ -248,8 +411,9 @@ class DiscreteHMM:
             float(loglik.sum()), len(lengths)
         )
 
-    def _maximize(self, stats: SufficientStats, floor: float) -> None:
-        """M-step (paper 001, Eqs. 17-19), then the emission floor (section 5.1).
+    def _maximize(self, stats: SufficientStats, floor: float, params: str) -> None:
+        """M-step (paper 001, Eqs. 17-19) of the parameters in ``params``, then the
+        emission floor (section 5.1).
 
         A row whose state was never visited keeps its previous values rather than
         becoming 0/0.
@@ -258,8 +422,12 @@ class DiscreteHMM:
             total = counts.sum(axis=-1, keepdims=True)
             return np.where(total > 0, counts / np.where(total > 0, total, 1.0), previous)
 
-        self.startprob_ = normalized(stats.start, self.startprob_)
-        self.transmat_ = normalized(stats.trans, self.transmat_)
+        if "s" in params:
+            self.startprob_ = normalized(stats.start, self.startprob_)
+        if "t" in params:
+            self.transmat_ = normalized(stats.trans, self.transmat_)
+        if "e" not in params:
+            return
         emissions = []
         for counts, previous in zip(stats.emit, self.emissionprob_):
             B = normalized(counts, previous)
@@ -269,98 +437,153 @@ class DiscreteHMM:
             emissions.append(B)
         self.emissionprob_ = emissions
 
-    def initialize(self) -> "DiscreteHMM":
-        """Set the initial parameters without training; ``fit(init=True)`` starts here.
+    def initialize(self) -> DiscreteHMM:
+        """Set the parameters in ``init_params`` without training; ``fit`` starts here.
 
         B uniform (1/M); A uniform random over the allowed transitions, seeded by
         ``random_state``; pi = (1, 0, ..., 0) for Bakis, uniform for ergodic
         (paper 001, section 5.1). Returns self.
         """
-        rng = np.random.default_rng(self.random_state)
+        return self._initialize(self.init_params, np.random.default_rng(self.random_state))
+
+    def _initialize(self, which: str, rng: np.random.Generator) -> DiscreteHMM:
         N = self.n_states
-        smask = start_mask(N, self.topology)
-        self.startprob_ = smask / smask.sum()
-        self.transmat_ = random_stochastic(self.transmat_mask, rng)
-        self.emissionprob_ = [np.full((N, m), 1.0 / m) for m in self.alphabet_sizes]
+        if "s" in which:
+            smask = start_mask(N, self.topology)
+            self.startprob_ = smask / smask.sum()
+        if "t" in which:
+            self.transmat_ = random_stochastic(self.transmat_mask, rng)
+        if "e" in which:
+            self.emissionprob_ = [np.full((N, m), 1.0 / m) for m in self.alphabet_sizes]
         return self
 
     # ------------------------------------------------------------------ public API
-    def fit(
-        self,
-        sequences: Sequence[np.ndarray],
-        n_iter: int = 15,
-        tol: float | None = None,
-        floor: float = 1e-4,
-        init: bool = True,
-        callback: Callable[[int, "DiscreteHMM"], None] | None = None,
-    ) -> "DiscreteHMM":
+    def fit(self, X, lengths=None, *,
+            callback: Callable[[int, DiscreteHMM], None] | None = None,
+            **overrides) -> DiscreteHMM:
         """Baum-Welch re-estimation pooled over all sequences; returns self.
 
         ``history_[k]`` is the total log-likelihood of the training data under the
         parameters at the start of iteration k (the E-step's), so with ``floor=0`` it
-        never decreases. ``tol``: stop once an iteration gains less than this.
-        ``callback(k, self)`` is called after each iteration's update (e.g. to score
-        held-out sequences per iteration, paper 001 Figure 7).
+        never decreases. ``converged_``: the last iteration gained less than ``tol``.
+        ``callback(k, self)`` is called after each iteration's update, in every restart
+        (e.g. to score held-out sequences per iteration, paper 001 Figure 7).
+        ``overrides`` replace the constructor's ``n_iter``, ``tol``, ``floor`` or
+        ``init_params`` for this call only (``init=False`` means ``init_params=""``).
         """
-        if not isinstance(n_iter, (int, np.integer)) or n_iter < 1:
-            raise ValueError(f"n_iter must be an int >= 1, got {n_iter!r}")
-        max_floor = 1.0 / max(self.alphabet_sizes)
-        if not (0.0 <= floor < max_floor):
-            raise ValueError(f"floor must be in [0, {max_floor:g}), got {floor!r}")
-        flat, lengths = self._validated(sequences)
-        if init:
-            self.initialize()
-        else:
+        unknown = set(overrides) - set(FIT_OVERRIDES)
+        if unknown:
+            raise TypeError(f"fit() got unexpected keyword argument(s) {sorted(unknown)}; "
+                            f"it takes {list(FIT_OVERRIDES)}")
+        if "init" in overrides:
+            if "init_params" in overrides:
+                raise TypeError("fit() takes init or init_params, not both")
+            overrides["init_params"] = PARAMS if overrides.pop("init") else ""
+        s = self._check_settings(**overrides)
+        if s["n_init"] > 1 and "t" not in s["init_params"]:
+            raise ValueError(
+                f"n_init={s['n_init']} restarts need 't' in init_params (got "
+                f"{s['init_params']!r}): only the initial transition matrix is random"
+            )
+        flat, lengths = self._validated(X, lengths)
+        self.__dict__.pop("stats_", None)  # partial_fit's counts belong to another model
+        rng = np.random.default_rng(self.random_state)
+        # Parameters fit does not initialize: every restart starts from the values set.
+        given = {name: getattr(self, name) for name, letter in zip(_PARAM_NAMES, PARAMS)
+                 if letter not in s["init_params"] and hasattr(self, name)}
+        best = None
+        for restart in range(s["n_init"]):
+            if self.verbose and s["n_init"] > 1:
+                print(f"restart {restart}", file=sys.stderr)
+            self.__dict__.update(given)
+            self._initialize(s["init_params"], rng)
             self._check_params()
-        self.history_ = []
-        for k in range(n_iter):
-            stats = self._accumulate(flat, lengths)
-            self.history_.append(stats.loglik)
-            self._maximize(stats, floor)
-            if callback is not None:
-                callback(k, self)
-            if tol is not None and k > 0 and self.history_[-1] - self.history_[-2] < tol:
-                break
-        self.n_iter_ = len(self.history_)
-        self.history_ = np.asarray(self.history_)
+            monitor = ConvergenceMonitor(s["tol"], s["n_iter"], bool(self.verbose))
+            for k in range(s["n_iter"]):
+                stats = self._accumulate(flat, lengths)
+                self._maximize(stats, s["floor"], s["params"])
+                if callback is not None:
+                    callback(k, self)
+                if monitor.report(stats.loglik):
+                    break
+            if s["n_init"] > 1:
+                final = float(self._forward_loglik(
+                    _kernels.emission_likelihoods(self.emissionprob_, flat), lengths).sum())
+                if best is None or final > best[0]:
+                    best = (final, self.startprob_, self.transmat_, self.emissionprob_,
+                            monitor)
+        if best is not None:
+            _, self.startprob_, self.transmat_, self.emissionprob_, monitor = best
+        self.monitor_ = monitor
+        self.history_ = np.asarray(monitor.history)
+        self.n_iter_ = monitor.iter
+        self.converged_ = monitor.converged
         return self
 
-    def partial_fit(self, sequences: Sequence[np.ndarray], floor: float = 1e-4):
+    def partial_fit(self, X, lengths=None, floor: float | None = None) -> DiscreteHMM:
         """Online update: add the new sequences' expected counts, re-estimate from all.
 
         The counts of each batch are taken under the model as it was when the batch
         arrived (the usual incremental EM). On a fresh model this initializes first, so
-        ``partial_fit(all)`` equals ``fit(all, n_iter=1)``. Returns self.
+        ``partial_fit(all)`` equals ``fit(all, n_iter=1)``. ``floor`` (default: the
+        constructor's) is checked as in ``fit``. Returns self.
         """
-        flat, lengths = self._validated(sequences)
+        s = self._check_settings(**({} if floor is None else {"floor": floor}))
+        flat, lengths = self._validated(X, lengths)
         if not hasattr(self, "transmat_"):
             self.initialize()
         self._check_params()
         stats = self._accumulate(flat, lengths)
         self.stats_ = stats if not hasattr(self, "stats_") else self.stats_ + stats
-        self._maximize(self.stats_, floor)
+        self._maximize(self.stats_, s["floor"], s["params"])
         return self
 
-    def expected_counts(self, sequences: Sequence[np.ndarray]) -> SufficientStats:
+    def expected_counts(self, X, lengths=None) -> SufficientStats:
         """The E-step alone: expected counts of the sequences under the current model.
 
         Counts add over sequences, so sets scored apart (on other machines, say) can be
         summed before one M-step.
         """
-        flat, lengths = self._validated(sequences)
+        flat, lengths = self._validated(X, lengths)
         self._check_params()
         return self._accumulate(flat, lengths)
 
-    def score(self, sequence: np.ndarray) -> float:
-        """Natural-log P(O | lambda) of one sequence (forward algorithm)."""
-        return float(self.score_many([sequence])[0])
+    def score(self, X, lengths=None) -> float:
+        """Natural-log P(O | lambda) of one sequence, or the sum over several (forward)."""
+        return float(self.score_many(X, lengths).sum())
 
-    def score_many(self, sequences: Sequence[np.ndarray]) -> np.ndarray:
+    def score_many(self, X, lengths=None, name: str = "sequences") -> np.ndarray:
         """Natural-log P(O | lambda) of each sequence, all computed in one batched pass."""
-        flat, lengths = self._validated(sequences)
+        flat, lengths = self._validated(X, lengths, name)
         self._check_params()
         E = _kernels.emission_likelihoods(self.emissionprob_, flat)
         return self._forward_loglik(E, lengths)
+
+    def score_samples(self, X, lengths=None) -> tuple[float, np.ndarray]:
+        """(total log-likelihood, state posteriors P(q_t = i | O) of shape (n, N))."""
+        flat, lengths = self._validated(X, lengths)
+        self._check_params()
+        loglik, gamma, _ = self._checked_posteriors(flat, lengths)
+        return float(loglik.sum()), gamma
+
+    def predict_proba(self, X, lengths=None) -> np.ndarray:
+        """State posteriors P(q_t = i | O), shape (n, N), the samples of all sequences."""
+        return self.score_samples(X, lengths)[1]
+
+    def predict(self, X, lengths=None) -> np.ndarray:
+        """The Viterbi state path of every sequence, joined: shape (n,)."""
+        flat, lengths = self._validated(X, lengths)
+        return np.concatenate([self.viterbi(seq)[1]
+                               for seq in np.split(flat, np.cumsum(lengths)[:-1])])
+
+    def aic(self, X, lengths=None) -> float:
+        """Akaike's criterion: -2 log L + 2 k, k = ``metrics.free_parameters(self)``."""
+        return -2.0 * self.score(X, lengths) + 2.0 * free_parameters(self)
+
+    def bic(self, X, lengths=None) -> float:
+        """Schwarz's criterion: -2 log L + k log n, n samples (time steps) in all."""
+        n = int(self._validated(X, lengths)[1].sum())
+        return -2.0 * self.score(X, lengths) + free_parameters(self) * np.log(n)
 
     def log_increments(self, sequence: np.ndarray) -> np.ndarray:
         """``log P(o_t | o_1 .. o_{t-1}, lambda)`` for every t; their sum is ``score``.
@@ -426,6 +649,7 @@ class DiscreteHMM:
             "n_symbols": list(self.alphabet_sizes),
             "topology": self.topology,
             "max_jump": int(self.max_jump),
+            "training": {name: getattr(self, name) for name in _SAVED_SETTINGS},
         }
         arrays = {"header": np.array(json.dumps(header)),
                   "startprob": self.startprob_, "transmat": self.transmat_}
@@ -442,16 +666,26 @@ class DiscreteHMM:
             raise
 
     @classmethod
-    def load(cls, path: str | os.PathLike) -> "DiscreteHMM":
+    def load(cls, path: str | os.PathLike) -> DiscreteHMM:
         """Read a model written by ``save``; a corrupt or foreign file is a ValueError."""
+        def unreadable(exc):
+            return ValueError(f"{path} is not a readable hmmskill model file: {exc}")
+
         try:
-            with np.load(path, allow_pickle=False) as data:
+            data = np.load(path, allow_pickle=False)
+        except FileNotFoundError:
+            raise
+        except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
+            raise unreadable(exc) from exc
+        if not isinstance(data, np.lib.npyio.NpzFile):  # a .npy: load promises ValueError
+            raise ValueError(f"{path} is not an hmmskill DiscreteHMM file: it holds one "  # noqa: TRY004
+                             "array, not a saved model's .npz archive")
+        with data:
+            try:
                 header = json.loads(str(data["header"]))
                 arrays = {k: data[k] for k in data.files}
-        except (OSError, ValueError, KeyError, zipfile.BadZipFile, EOFError) as exc:
-            if isinstance(exc, FileNotFoundError):
-                raise
-            raise ValueError(f"{path} is not a readable hmmskill model file: {exc}") from exc
+            except (OSError, ValueError, KeyError, zipfile.BadZipFile, EOFError) as exc:
+                raise unreadable(exc) from exc
         if not isinstance(header, dict) or header.get("format") != FORMAT_NAME:
             raise ValueError(f"{path} is not an hmmskill DiscreteHMM file")
         if header.get("version") != FORMAT_VERSION:
@@ -459,14 +693,24 @@ class DiscreteHMM:
                 f"{path} has format version {header.get('version')!r}; this hmmskill "
                 f"reads version {FORMAT_VERSION}"
             )
-        sizes = header["n_symbols"]
-        model = cls(header["n_states"], sizes if len(sizes) > 1 else sizes[0],
-                    header["topology"], header["max_jump"])
+        try:
+            sizes = header["n_symbols"]
+            one = isinstance(sizes, list) and len(sizes) == 1
+            training = header.get("training", {})
+            if not isinstance(training, dict) or set(training) - set(_SAVED_SETTINGS):
+                raise ValueError(f"unknown training settings {training!r}")
+            model = cls(header["n_states"], sizes[0] if one else sizes, header["topology"],
+                        header["max_jump"], **training)
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ValueError(f"{path} has a bad header ({exc!r})") from exc
         try:
             model.startprob_ = arrays["startprob"]
             model.transmat_ = arrays["transmat"]
-            model.emissionprob_ = [arrays[f"emission_{r}"] for r in range(len(sizes))]
+            model.emissionprob_ = [arrays[f"emission_{r}"] for r in range(model.n_streams)]
         except KeyError as exc:
             raise ValueError(f"{path} is missing array {exc}") from exc
-        model._check_params()
+        try:
+            model._check_params()
+        except ValueError as exc:
+            raise ValueError(f"{path}: {exc}") from exc
         return model

@@ -15,18 +15,20 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 import pandas as pd
 
+from ._estimator import is_int
 from .hmm import DiscreteHMM
 
 
-def _log_per_symbol(hmm: DiscreteHMM, sequences: Sequence[np.ndarray]) -> float:
-    """Natural log of the per-symbol probability, pooled over the sequences."""
-    loglik = hmm.score_many(sequences)
+def _log_per_symbol(hmm: DiscreteHMM, sequences: Sequence[np.ndarray], name: str) -> float:
+    """Natural log of the per-symbol probability, pooled over the sequences; ``name``
+    names the set in errors."""
+    loglik = hmm.score_many(sequences, name=name)
     return float(loglik.sum() / sum(len(s) for s in sequences))
 
 
 def normalized_probability(hmm: DiscreteHMM, sequences: Sequence[np.ndarray]) -> float:
     """Eq. 6 of paper 000, pooled: ``10 ** (sum log10 P(O|lambda) / sum T)``."""
-    return float(np.exp(_log_per_symbol(hmm, sequences)))
+    return float(np.exp(_log_per_symbol(hmm, sequences, "sequences")))
 
 
 def similarity(
@@ -35,8 +37,8 @@ def similarity(
     other_sequences: Sequence[np.ndarray],
 ) -> float:
     """Eq. 7 of paper 000: sigma of ``other`` against the source that trained ``hmm_u``."""
-    return float(np.exp(_log_per_symbol(hmm_u, other_sequences)
-                        - _log_per_symbol(hmm_u, source_sequences)))
+    return float(np.exp(_log_per_symbol(hmm_u, other_sequences, "other_sequences")
+                        - _log_per_symbol(hmm_u, source_sequences, "source_sequences")))
 
 
 def symmetric_similarity(
@@ -46,8 +48,10 @@ def symmetric_similarity(
     sequences_v: Sequence[np.ndarray],
 ) -> float:
     """``sqrt(P_VU P_UV / (P_UU P_VV))``: symmetric in U and V, 1 for identical processes."""
-    log = (_log_per_symbol(hmm_u, sequences_v) + _log_per_symbol(hmm_v, sequences_u)
-           - _log_per_symbol(hmm_u, sequences_u) - _log_per_symbol(hmm_v, sequences_v))
+    log = (_log_per_symbol(hmm_u, sequences_v, "sequences_v")
+           + _log_per_symbol(hmm_v, sequences_u, "sequences_u")
+           - _log_per_symbol(hmm_u, sequences_u, "sequences_u")
+           - _log_per_symbol(hmm_v, sequences_v, "sequences_v"))
     return float(np.exp(0.5 * log))
 
 
@@ -67,9 +71,9 @@ def similarity_matrix(
         )
     table = pd.DataFrame(index=list(sequences), columns=list(hmms), dtype=float)
     for u, hmm in hmms.items():
-        source = _log_per_symbol(hmm, sequences[u])
+        source = _log_per_symbol(hmm, sequences[u], f"sequences[{u!r}]")
         for v, seqs in sequences.items():
-            table.loc[v, u] = np.exp(_log_per_symbol(hmm, seqs) - source)
+            table.loc[v, u] = np.exp(_log_per_symbol(hmm, seqs, f"sequences[{v!r}]") - source)
     table.index.name = "compared"
     table.columns.name = "hmm"
     return table
@@ -91,16 +95,18 @@ def bootstrap_similarity(
     """
     if not 0 < confidence < 1:
         raise ValueError(f"confidence must be in (0, 1), got {confidence!r}")
+    if not is_int(n_boot) or n_boot < 1:
+        raise ValueError(f"n_boot must be an int >= 1, got {n_boot!r}")
     rng = np.random.default_rng(random_state)
 
-    def replicate_logs(seqs):
-        loglik = hmm_u.score_many(seqs)
+    def replicate_logs(seqs, name):
+        loglik = hmm_u.score_many(seqs, name=name)
         lengths = np.array([len(s) for s in seqs], dtype=float)
         idx = rng.integers(0, len(seqs), size=(n_boot, len(seqs)))
         return loglik[idx].sum(axis=1) / lengths[idx].sum(axis=1)
 
-    source = replicate_logs(source_sequences)
-    other = replicate_logs(other_sequences)
+    source = replicate_logs(source_sequences, "source_sequences")
+    other = replicate_logs(other_sequences, "other_sequences")
     replicates = np.exp(other - source)
     alpha = (1 - confidence) / 2
     low, high = np.quantile(replicates, [alpha, 1 - alpha])

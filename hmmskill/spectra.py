@@ -26,21 +26,34 @@ class Normalizer:
     source's units (paper 000 normalizes "each dimension of the trajectory").
 
     Zero-variance rule: a dimension whose pooled std is at most 1e-12 times its
-    largest absolute value (or 1e-12 if that is below 1) is constant in the source;
-    it is centred but not scaled (`scale_` = 1, `constant_` True), so the source
-    maps to exact zeros and another trajectory keeps its deviations in raw units.
+    largest absolute value is constant in the source (a relative rule, so the units
+    do not matter); it is centred but not scaled (`scale_` = 1, `constant_` True),
+    so the source maps to exact zeros and another trajectory keeps its deviations
+    in raw units. A dimension whose mean or variance overflows is a ValueError.
     """
 
-    def fit(self, trajectories: list[np.ndarray]) -> "Normalizer":
+    def fit(self, trajectories: list[np.ndarray]) -> Normalizer:
         """Learn `mean_`, `scale_` and `constant_` from a list of (t, d) arrays."""
         if len(trajectories) == 0:
             raise ValueError("trajectories is empty: nothing to fit the normalizer on")
         pooled = np.concatenate([np.asarray(x, dtype=float) for x in trajectories], axis=0)
         if pooled.ndim != 2:
             raise ValueError(f"trajectories must be (t, d) arrays, got pooled shape {pooled.shape}")
-        self.mean_ = pooled.mean(axis=0)
-        std = pooled.std(axis=0)
-        limit = _ZERO_STD_RTOL * np.maximum(1.0, np.abs(pooled).max(axis=0))
+        with np.errstate(over="ignore", invalid="ignore"):
+            mean, std = pooled.mean(axis=0), pooled.std(axis=0)
+        overflow = np.flatnonzero(~np.isfinite(mean) | ~np.isfinite(std))
+        if len(overflow):
+            d = int(overflow[0])
+            sample = int(np.argmax(np.abs(pooled[:, d])))
+            lengths = np.cumsum([len(x) for x in trajectories])
+            i = int(np.searchsorted(lengths, sample, side="right"))
+            raise ValueError(
+                f"dimension {d}: its mean or variance overflows (trajectory {i}, sample "
+                f"{sample - (lengths[i - 1] if i else 0)} is {pooled[sample, d]:.3g}); "
+                "rescale it or remove the outlier"
+            )
+        self.mean_ = mean
+        limit = _ZERO_STD_RTOL * np.abs(pooled).max(axis=0)
         self.constant_ = std <= limit
         self.scale_ = np.where(self.constant_, 1.0, std)
         self.n_dims_ = pooled.shape[1]

@@ -13,6 +13,13 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.cluster.vq import vq
 
+from hmmskill._estimator import is_int
+
+#: How far (in multiples of the codebook's largest coordinate) `encode` accepts a vector.
+#: A vector this far out is nearest to a codeword by its direction alone, and past about
+#: 1e13 rounding makes every codeword equidistant, so `vq` would return codeword 0 for all.
+RANGE_LIMIT = 1e8
+
 
 def nearest(X: np.ndarray, codebook: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Index of the nearest codeword for each row of X, and the squared distance.
@@ -68,16 +75,16 @@ class LBG:
     random_state: int | np.random.Generator | None = None
 
     def __post_init__(self) -> None:
-        if not isinstance(self.n_levels, (int, np.integer)) or self.n_levels < 1:
+        if not is_int(self.n_levels) or self.n_levels < 1:
             raise ValueError(f"n_levels must be a positive integer, got {self.n_levels!r}")
         if not self.tol >= 0:
             raise ValueError(f"tol must be >= 0, got {self.tol!r}")
-        if not isinstance(self.max_iter, (int, np.integer)) or self.max_iter < 1:
+        if not is_int(self.max_iter) or self.max_iter < 1:
             raise ValueError(f"max_iter must be a positive integer, got {self.max_iter!r}")
         if not self.split_eps > 0:
             raise ValueError(f"split_eps must be > 0, got {self.split_eps!r}")
 
-    def fit(self, X: np.ndarray) -> "LBG":
+    def fit(self, X: np.ndarray) -> LBG:
         """Grow and refine the codebook on the rows of X, shape (n, d)."""
         X = _check_vectors(X, "X")
         n_distinct = len(np.unique(X, axis=0))
@@ -124,13 +131,25 @@ class LBG:
         return codes, sq, history
 
     def encode(self, X: np.ndarray) -> np.ndarray:
-        """Index of the nearest codeword for each row of X, shape (n,)."""
+        """Index of the nearest codeword for each row of X, shape (n,).
+
+        A row more than `RANGE_LIMIT` times the codebook's largest coordinate is a
+        ValueError: it lies far outside the data the codebook was grown on.
+        """
         if not hasattr(self, "codebook_"):
             raise RuntimeError("LBG is not fitted: call fit(X) first")
         X = _check_vectors(X, "X")
         if X.shape[1] != self.codebook_.shape[1]:
             raise ValueError(
                 f"X has {X.shape[1]} columns, the codebook {self.codebook_.shape[1]}"
+            )
+        reach = RANGE_LIMIT * np.abs(self.codebook_).max()
+        far = np.flatnonzero(np.abs(X).max(axis=1) > reach)
+        if len(far):
+            raise ValueError(
+                f"row {far[0]} of X has values up to {np.abs(X[far[0]]).max():.3g}, more than "
+                f"{RANGE_LIMIT:g} times the codebook's largest ({reach / RANGE_LIMIT:.3g}): "
+                "far outside the data the codebook was fitted on (other units?)"
             )
         return nearest(X, self.codebook_)[0]
 

@@ -63,7 +63,7 @@ def test_forward_backward_and_viterbi_match_brute_force(backend, case):
     rng = np.random.default_rng(seed)
     model = random_model(rng, N, sizes, topology, backend)
     seq = np.stack([rng.integers(0, m, size=T) for m in sizes], axis=1)
-    loglik, gamma, xi, best_logp, best_path = brute_force(model, seq)
+    loglik, gamma, xi, best_logp, _ = brute_force(model, seq)
 
     assert model.score(seq) == pytest.approx(loglik, rel=1e-10, abs=1e-12)
     stats = model.expected_counts([seq])
@@ -286,8 +286,8 @@ def test_bad_settings_and_hand_set_parameters():
         DiscreteHMM(3, 4, topology="circular")
     with pytest.raises(ValueError, match="n_states"):
         DiscreteHMM(0, 4)
-    with pytest.raises(TypeError, match="list of symbol arrays"):
-        DiscreteHMM(3, 4).fit(np.array([0, 1, 2]))
+    with pytest.raises(ValueError, match=r"X must be \(n,\) or \(n, n_streams\)"):
+        DiscreteHMM(3, 4).fit(np.zeros((2, 2, 2), dtype=int))
     model = DiscreteHMM(2, 3)
     model.startprob_ = np.array([1.0, 0.0])
     model.transmat_ = np.array([[0.5, 0.6], [0.0, 1.0]])
@@ -324,7 +324,7 @@ def test_arbitrary_zero_patterns_match_brute_force(backend):
     model.startprob_ = np.array([0.2, 0.0, 0.8])
     for seed in range(5):
         seq = np.random.default_rng(seed).integers(0, 4, size=(5, 1))
-        loglik, gamma, xi, _, _ = brute_force(model, seq)
+        loglik, _, xi, _, _ = brute_force(model, seq)
         assert model.score(seq) == pytest.approx(loglik, rel=1e-10)
         stats = model.expected_counts([seq])
         assert stats.trans == pytest.approx(xi, abs=1e-10)
