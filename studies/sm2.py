@@ -119,6 +119,8 @@ def blueprint() -> rrb.Blueprint:
             rrb.Vertical(
                 rrb.TimeSeriesView(origin="signals/z", name="Z position (m)"),
                 rrb.TimeSeriesView(origin="signals/vz", name="Z velocity (m/s)"),
+                rrb.TimeSeriesView(origin="signals/joints",
+                                   name="joint angles of the replay (rad)"),
                 rrb.TimeSeriesView(origin="hmm/symbol", name="symbols"),
                 rrb.TimeSeriesView(origin="hmm/log_increment",
                                    name="log P(o_t | past): the monitor"),

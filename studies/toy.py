@@ -145,8 +145,9 @@ def _stochastic_similarity(study: ToyStudy, ctx: RunContext) -> None:
                         note=f"95% bootstrap CI [{low:.3f}, {high:.3f}]" +
                              ("; fresh runs of the true system: the method's noise floor"
                               if name == "system_fresh" else ""))
-        window_loglik = _per_window_loglik(hmm, symbols[name][0], study.subsequence)
-        ctx.recording.series(f"hmm/window_loglik/{name}", window_loglik)
+        window_loglik, centres = _per_window_loglik(hmm, symbols[name][0], study.subsequence,
+                                                    encoder.effective_hop, study.encoder.window)
+        ctx.recording.series(f"hmm/window_loglik/{name}", window_loglik, steps=centres)
     ordered = sigmas["model2"] > sigmas["model3"] > sigmas["model1"]
     ctx.results.add("sigma/order_model2>model3>model1", int(ordered),
                     paper="expected (section 2.1)",
@@ -172,10 +173,14 @@ def _stochastic_similarity(study: ToyStudy, ctx: RunContext) -> None:
     _sigma_figure(sigmas, symmetric, ctx)
 
 
-def _per_window_loglik(hmm, symbols: np.ndarray, length: int) -> np.ndarray:
-    """log P per symbol of consecutive subsequences of one run (a score over time)."""
+def _per_window_loglik(hmm, symbols: np.ndarray, length: int, hop: int, window: int):
+    """log P per symbol of consecutive subsequences of one run (a score over time), and
+    the sample at the centre of each, so that it sits beside the signal on ``step``."""
     pieces = split_subsequences(symbols, length)
-    return hmm.score_many(pieces) / np.array([len(p) for p in pieces])
+    sizes = np.array([len(p) for p in pieces])
+    first = np.concatenate([[0], np.cumsum(sizes)[:-1]])  # pieces follow each other
+    centres = ((first + (sizes - 1) / 2) * hop + window / 2).round().astype(int)
+    return hmm.score_many(pieces) / sizes, centres
 
 
 def _sigma_figure(sigmas: dict[str, float], symmetric: dict[str, float],

@@ -76,3 +76,84 @@ def read_row_counts(path: str | os.PathLike) -> dict[str, int]:
     for chunk in rr.chunk.RrdReader(str(path)).stream().collect().stream():
         counts[chunk.entity_path] = counts.get(chunk.entity_path, 0) + chunk.num_rows
     return counts
+
+
+#: the view kinds (``class_identifier``) that draw each archetype
+_SHOWN_IN = {
+    "Scalars": {"TimeSeries"}, "SeriesLines": {"TimeSeries"}, "SeriesPoints": {"TimeSeries"},
+    "Image": {"2D", "3D"}, "EncodedImage": {"2D", "3D"}, "DepthImage": {"2D", "3D"},
+    "Pinhole": {"2D", "3D"}, "Points2D": {"2D"}, "LineStrips2D": {"2D"}, "Boxes2D": {"2D"},
+    "TextDocument": {"TextDocument"}, "TextLog": {"TextLog"}, "BarChart": {"BarChart"},
+    "Tensor": {"Tensor"},
+}
+_SPATIAL_3D = {"Transform3D", "Boxes3D", "Ellipsoids3D", "Capsules3D", "Cylinders3D",
+               "Points3D", "LineStrips3D", "Mesh3D", "Arrows3D", "Asset3D",
+               "InstancePoses3D", "ViewCoordinates"}
+
+
+def logged_entities(path: str | os.PathLike) -> dict[str, dict[str, set[str]]]:
+    """Each entity path of a recording (without the leading ``/``), with the
+    archetypes logged there and the timelines they are on (none: static)."""
+    found: dict[str, dict[str, set[str]]] = {}
+    for chunk in rr.chunk.RrdReader(str(path)).stream().collect().stream():
+        entity = chunk.entity_path.lstrip("/")
+        if entity.startswith("__"):  # the recording's own properties
+            continue
+        names = chunk.to_record_batch().schema.names
+        info = found.setdefault(entity, {"archetypes": set(), "timelines": set()})
+        info["archetypes"].update(n.split(":")[0] for n in names if ":" in n)
+        info["timelines"].update(n for n in names if ":" not in n and not n.startswith("rerun."))
+    return found
+
+
+def blueprint_views(blueprint: rrb.Blueprint) -> list[tuple[str, str, list[str]]]:
+    """(kind, origin, content rules) of every view in a blueprint, containers opened."""
+    views, stack = [], [blueprint.root_container]
+    while stack:
+        item = stack.pop()
+        if hasattr(item, "origin"):
+            contents = item.contents if item.contents is not None else ["$origin/**"]
+            rules = [contents] if isinstance(contents, str) else list(contents)
+            rules = [line.strip() for rule in rules for line in str(rule).splitlines()
+                     if line.strip()]
+            views.append((item.class_identifier, str(item.origin).strip("/"), rules))
+        else:
+            stack.extend(reversed(list(item.contents)))
+    return views
+
+
+def _matches(rule: str, origin: str, entity: str) -> bool:
+    pattern = rule.replace("$origin", origin).lstrip("/")
+    if pattern == "**":
+        return True
+    if pattern.endswith("/**"):
+        root = pattern[:-3]
+        return root == entity or entity.startswith(root + "/")
+    return pattern.rstrip("/") == entity
+
+
+def view_shows(view: tuple[str, str, list[str]], entity: str, archetypes: set[str]) -> bool:
+    """Whether a view (from ``blueprint_views``) includes the entity and can draw it."""
+    kind, origin, rules = view
+    included = False
+    for rule in rules:
+        if rule.startswith("-"):
+            if _matches(rule[1:].strip(), origin, entity):
+                included = False
+        elif _matches(rule.lstrip("+").strip(), origin, entity):
+            included = True
+    if not included:
+        return False
+    for archetype in archetypes:
+        kinds = {"3D"} if archetype in _SPATIAL_3D else _SHOWN_IN.get(archetype)
+        if kinds is not None and kind not in kinds:
+            return False
+    return True
+
+
+def entities_outside_views(path: str | os.PathLike, blueprint: rrb.Blueprint) -> list[str]:
+    """The entities of a recording that no view of ``blueprint`` shows (for tests)."""
+    views = blueprint_views(blueprint)
+    return sorted(entity for entity, info in logged_entities(path).items()
+                  if info["archetypes"] and not any(view_shows(v, entity, info["archetypes"])
+                                                    for v in views))
