@@ -32,7 +32,7 @@ import rerun.blueprint as rrb
 from scipy.stats import spearmanr
 
 from hmmskill.io.atomic import atomic_path
-from hmmskill.io.figures import ranking_plot
+from hmmskill.io.figures import label_point, ranking_plot
 from hmmskill.io.progress import progress
 from hmmskill.metrics import free_parameters, iterations_to_converge, roc_auc
 from hmmskill.monitor import alarm_starts, score_alarms, window_end_samples
@@ -423,18 +423,24 @@ def _monitor(study, hmm, encoder, symbols, operations, ctx):
 
 
 def _monitor_curve_figure(study, curve, ctx):
-    """Detection rate against false alarms as the label-free threshold moves."""
-    q, hit, false = (np.array(c) for c in zip(*curve))
+    ctx.save_figure(monitor_curve_plot(curve, study.SPACE), "monitor_operating_curve.png")
+
+
+def monitor_curve_plot(curve, space: str):
+    """Detection rate against false alarms as the label-free threshold moves; each point
+    labelled with its threshold quantile (inside the axes)."""
+    q, hit, false = (np.array(c, dtype=float) for c in zip(*curve))
     fig, ax = plt.subplots(figsize=(5.5, 3.6))
     ax.plot(false, hit, "o-")
-    for qi, x, y in zip(q, false, hit):
-        ax.annotate(f"{qi:g}", (x, y), xytext=(4, -10), textcoords="offset points",
-                    fontsize=7)
     ax.set_xlabel("false alarms per minute")
     ax.set_ylabel("planted mistakes detected")
-    ax.set_ylim(0, 1)
-    ax.set_title(f"Mistake monitor ({study.SPACE}): threshold quantile swept")
-    ctx.save_figure(fig, "monitor_operating_curve.png")
+    ax.set_ylim(-0.05, 1.05)
+    ax.margins(x=0.08)
+    for qi, x, y in zip(q, false, hit):
+        if np.isfinite(x) and np.isfinite(y):
+            label_point(ax, f"q={qi:g}", (x, y), fontsize=7, offset=5)
+    ax.set_title(f"Mistake monitor ({space}): threshold quantile swept")
+    return fig
 
 
 

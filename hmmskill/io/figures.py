@@ -22,6 +22,25 @@ def save_figure(fig: plt.Figure, path: str | os.PathLike, dpi: int = 120) -> Non
     plt.close(fig)
 
 
+def label_point(ax: plt.Axes, text: str, xy, arrow: bool = False, fontsize: float = 8,
+                offset: float = 12):
+    """Annotate a data point with the label pointing into the axes, never off them.
+
+    The label goes left of a point in the right half and below a point in the top half
+    (and the other way round), so it stays inside the axes whatever the point. Call it
+    once the axes' limits are final (after plotting and ``set_ylim``).
+    """
+    ax.autoscale_view()
+    x, y = ax.transLimits.transform(xy)  # data -> fraction of the axes
+    right, top = x > 0.5, y > 0.5
+    return ax.annotate(text, xy, xytext=(-offset if right else offset,
+                                         -offset if top else offset),
+                       textcoords="offset points", ha="right" if right else "left",
+                       va="top" if top else "bottom", fontsize=fontsize,
+                       annotation_clip=True,
+                       arrowprops={"arrowstyle": "->", "lw": 0.8} if arrow else None)
+
+
 def similarity_heatmap(table: pd.DataFrame, title: str, paper: pd.DataFrame | None = None):
     """Annotated heatmap of a sigma table (rows compared, columns HMMs), paper beside it."""
     panels = [("reproduced", table)] + ([("paper", paper)] if paper is not None else [])
@@ -57,10 +76,9 @@ def ranking_plot(scores: np.ndarray, title: str, ylabel: str, labels=None):
             ax.plot(numbers[sel], scores[sel], "o", ms=4, label=name)
         ax.legend(fontsize=8)
     best, worst = int(np.argmax(scores)), int(np.argmin(scores))
+    ax.margins(x=0.03, y=0.12)  # room for the labels at the extremes
     for idx, word in ((best, "best"), (worst, "worst")):
-        ax.annotate(f"{word}: No. {idx + 1}", (numbers[idx], scores[idx]),
-                    xytext=(10, 10 if word == "best" else -15), textcoords="offset points",
-                    arrowprops={"arrowstyle": "->"})
+        label_point(ax, f"{word}: No. {idx + 1}", (numbers[idx], scores[idx]), arrow=True)
     ax.set_xlabel("trajectory number")
     ax.set_ylabel(ylabel)
     ax.set_title(title)
