@@ -15,6 +15,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import rerun.blueprint as rrb
 
+from hmmskill.io.progress import progress
 from hmmskill.similarity import (
     bootstrap_similarity,
     similarity,
@@ -129,13 +130,14 @@ def _stochastic_similarity(study: ToyStudy, ctx: RunContext) -> None:
              study.subsequence)
 
     hmm = study.hmm.build(encoder.n_symbols_, ctx.seed_for("hmm"))
-    study.hmm.fit(hmm, pieces["system"])
+    study.hmm.fit(hmm, pieces["system"], what="of the system")
     ctx.recording.series("hmm/training/loglik", hmm.history_, timeline="iteration")
 
     paper_order = {"model1": "near 0 (diverges)", "model2": "close to 1",
                    "model3": "lower than model2"}
     sigmas = {}
-    for name in ("system_fresh", *MODELS):
+    for name in progress(("system_fresh", *MODELS), desc="sigma and its bootstrap",
+                         unit="process"):
         sigma = similarity(hmm, pieces["system"], pieces[name])
         low, high, _ = bootstrap_similarity(hmm, pieces["system"], pieces[name],
                                             n_boot=study.n_boot,
@@ -158,7 +160,7 @@ def _stochastic_similarity(study: ToyStudy, ctx: RunContext) -> None:
     symmetric = {}
     for name in ("system_fresh", *MODELS):
         own = study.hmm.build(encoder.n_symbols_, ctx.seed_for("hmm"))
-        study.hmm.fit(own, pieces[name])
+        study.hmm.fit(own, pieces[name], what=f"of {name}")
         symmetric[name] = symmetric_similarity(hmm, own, pieces["system"], pieces[name])
         ctx.results.add(f"symmetric/{name}", symmetric[name],
                         note="sqrt(P_VU P_UV / (P_UU P_VV)), an HMM trained on each side "

@@ -26,6 +26,7 @@ import rerun.blueprint as rrb
 
 from hmmskill.io.atomic import atomic_path
 from hmmskill.io.figures import similarity_heatmap
+from hmmskill.io.progress import progress
 from hmmskill.io.trajectories import Trajectory, TrajectoryError, describe_row, load_set
 from hmmskill.metrics import free_parameters, parameter_budget
 from hmmskill.similarity import (
@@ -288,7 +289,7 @@ def run(study: ValidateStudy, ctx: RunContext) -> None:
     hmm = study.hmm.build(encoder.n_symbols_, ctx.seed_for("hmm"))
     notes = {name: budget_note(hmm, counts[name], f"an HMM trained on set {name!r}",
                                study.symbols_per_parameter) for name in sets}
-    study.hmm.fit(hmm, flat[SOURCE])
+    study.hmm.fit(hmm, flat[SOURCE], what="of the source")
     ctx.recording.series("hmm/training/loglik", hmm.history_, timeline="iteration")
     ctx.results.add("hmm/free_parameters", free_parameters(hmm),
                     note=f"{study.hmm.n_states}-state {study.hmm.topology}, alphabet "
@@ -307,7 +308,7 @@ def run(study: ValidateStudy, ctx: RunContext) -> None:
                         "HMM", name)
             continue
         own = study.hmm.build(encoder.n_symbols_, ctx.seed_for(f"hmm/{content[name]}"))
-        hmms[name] = study.hmm.fit(own, flat[name])
+        hmms[name] = study.hmm.fit(own, flat[name], what=f"of {name}")
         ctx.results.add(f"symmetric/{name}",
                         symmetric_similarity(hmm, own, flat[SOURCE], flat[name]),
                         note="sqrt(P_VU P_UV / (P_UU P_VV)) with an HMM trained on each "
@@ -345,7 +346,8 @@ def check_source(encoder: EncoderConfig, trajectories: list[Trajectory], key: st
 
 def _sigmas(study, ctx, hmm, flat, notes, counts, sets, content) -> dict[str, tuple]:
     sigmas = {}
-    for name, seqs in flat.items():
+    for name, seqs in progress(flat.items(), desc="sigma and its bootstrap", total=len(flat),
+                               unit="set"):
         low, high, _ = bootstrap_similarity(
             hmm, flat[SOURCE], seqs, n_boot=study.n_boot, confidence=study.confidence,
             random_state=ctx.seed_for(f"boot/{content[name]}"))
@@ -375,7 +377,7 @@ def _heldout(study, ctx, n_symbols, source_pieces) -> None:
     half = study.hmm.build(n_symbols, ctx.seed_for("hmm/heldout"))
     note = budget_note(half, sum(map(len, train)), "HMM of half the source",
                        study.symbols_per_parameter)
-    study.hmm.fit(half, train)
+    study.hmm.fit(half, train, what="of half the source")
     ctx.results.add("sigma/source_heldout", similarity(half, train, test),
                     note="; ".join(filter(None, [
                         "HMM trained on the 1st, 3rd, ... source files, the others "
