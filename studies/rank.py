@@ -26,7 +26,7 @@ from hmmskill.io.trajectories import Trajectory, TrajectoryError
 from hmmskill.metrics import free_parameters, roc_auc
 
 from .app import RunContext
-from .config import EncoderConfig, HMMConfig, require, require_positive
+from .config import EncoderConfig, HMMConfig, check_model, require, require_positive
 from .validate import (
     SOURCE,
     DataConfig,
@@ -74,6 +74,7 @@ class RankStudy:
     record_each_end: int = 3
 
     def __post_init__(self):
+        check_model(self)
         require(self.rank_by in RANK_BY, "study.rank_by", self.rank_by, f"one of {RANK_BY}")
         require_positive("study", self, "symbols_per_parameter")
         require(self.record_each_end >= 0, "study.record_each_end", self.record_each_end,

@@ -41,7 +41,7 @@ from hmmskill.worlds.sm2 import arm
 from hmmskill.worlds.sm2.io import FORMAT_VERSION, from_arrays, to_arrays
 
 from .app import RunContext
-from .config import EncoderConfig, HMMConfig, require, require_positive
+from .config import EncoderConfig, HMMConfig, check_model, require, require_positive
 
 log = logging.getLogger(__name__)
 
@@ -100,6 +100,7 @@ class Sm2Study:
                 self.monitor_quantile, "in (0, 0.5)")
         require(self.converge_fraction < 1, "study.converge_fraction",
                 self.converge_fraction, "< 1")
+        check_model(self)
         layout = "streams" if self.SPACE == "joint" else "joined"
         require(self.encoder.layout == layout, "study.encoder.layout", self.encoder.layout,
                 f"{layout!r} in the {self.SPACE} space")

@@ -25,7 +25,7 @@ from hmmskill.similarity import (
 from hmmskill.worlds import difference as toy
 
 from .app import RunContext
-from .config import EncoderConfig, HMMConfig, require, require_positive
+from .config import EncoderConfig, HMMConfig, check_model, require, require_positive
 
 log = logging.getLogger(__name__)
 MODELS = ("model1", "model2", "model3")
@@ -47,6 +47,7 @@ class ToyStudy:
     hmm: HMMConfig = field(default_factory=HMMConfig)
 
     def __post_init__(self):
+        check_model(self)
         require_positive("study", self, "fig1_steps", "n_runs", "run_steps", "input_std",
                          "subsequence", "n_boot")
         require(0 <= self.input_correlation < 1, "study.input_correlation",

@@ -38,7 +38,14 @@ from hmmskill.similarity import (
 )
 
 from .app import InputError, RunContext
-from .config import EncoderConfig, HMMConfig, check_codebook, require, require_positive
+from .config import (
+    EncoderConfig,
+    HMMConfig,
+    check_codebook,
+    check_model,
+    require,
+    require_positive,
+)
 
 log = logging.getLogger(__name__)
 SOURCE = "source"
@@ -131,6 +138,7 @@ class ValidateStudy:
     record_trajectories: int = 5
 
     def __post_init__(self):
+        check_model(self)
         require_positive("study", self, "n_boot", "symbols_per_parameter")
         require(self.subsequence is None or self.subsequence > 0, "study.subsequence",
                 self.subsequence, "null or > 0")
