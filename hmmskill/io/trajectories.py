@@ -27,8 +27,11 @@ from __future__ import annotations
 import glob
 import os
 import stat
+import struct
 import tempfile
+import tokenize
 import zipfile
+import zlib
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, replace
 from numbers import Integral
@@ -160,13 +163,19 @@ def _open_parquet(path: Path, names):
     import pyarrow as pa  # only parquet files need pyarrow
     import pyarrow.parquet as pq
 
+    # what pyarrow raises for a damaged file (its pandas metadata is JSON inside it)
+    damage = (OSError, ValueError, KeyError, TypeError, IndexError, pa.ArrowException)
     try:
-        columns = tuple(pq.read_schema(path).names)
-    except (OSError, ValueError) as error:
+        schema = pq.read_schema(path)
+    except damage as error:
         raise TrajectoryError(f"{path}: cannot be read as Parquet: {error}") from error
+    columns = tuple(schema.names)
+    repeated = sorted({c for c in columns if columns.count(c) > 1})
+    if repeated:
+        raise TrajectoryError(
+            f"{path}: the schema names {', '.join(map(repr, repeated))} more than once")
 
     def read(selected):
-        schema = pq.read_schema(path)
         for name in selected:
             kind = schema.field(name).type
             # text is converted cell by cell below, so that a bad cell can be quoted
@@ -178,7 +187,7 @@ def _open_parquet(path: Path, names):
                     "(one number per row and column)")
         try:
             frame = pd.read_parquet(path, columns=selected)
-        except (OSError, ValueError) as error:
+        except damage as error:
             raise TrajectoryError(f"{path}: cannot be read as Parquet: {error}") from error
         return _numeric_frame(path, frame[selected].reset_index(drop=True))
 
@@ -213,10 +222,18 @@ def _array_columns(path: Path, array: np.ndarray, names) -> tuple[tuple[str, ...
     return columns, read
 
 
+#: what numpy raises for a damaged .npy / .npz: its header is parsed as Python text
+#: (SyntaxError, TokenError), zipfile refuses members it cannot read (RuntimeError:
+#: encrypted, NotImplementedError: unknown compression) (found by the property tests)
+_NUMPY_DAMAGE = (OSError, ValueError, EOFError, zipfile.BadZipFile, SyntaxError,
+                 tokenize.TokenError, TypeError, KeyError, IndexError, MemoryError,
+                 OverflowError, RuntimeError, struct.error, zlib.error)
+
+
 def _load_numpy(path: Path, what: str):
     try:
         return np.load(path, allow_pickle=False)
-    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as error:
+    except _NUMPY_DAMAGE as error:
         raise TrajectoryError(f"{path}: cannot be read as {what}: {error}") from error
 
 
@@ -228,7 +245,7 @@ def _open_npz(path: Path, names):
     with _load_numpy(path, ".npz") as archive:
         try:
             arrays = {key: archive[key] for key in archive.files}
-        except (OSError, ValueError, EOFError, zipfile.BadZipFile) as error:
+        except _NUMPY_DAMAGE as error:
             raise TrajectoryError(f"{path}: cannot be read as .npz: {error}") from error
     if not arrays:
         raise TrajectoryError(f"{path}: is empty (the archive holds no arrays)")
