@@ -158,7 +158,8 @@ def check_model(study, prefix: str = "study") -> None:
                 "that high makes every output probability uniform)")
 
 
-def check_codebook(encoder, trajectories: list[np.ndarray], key: str) -> None:
+def check_codebook(encoder, trajectories: list[np.ndarray], key: str,
+                   columns: list[str] | None = None) -> None:
     """Before any fitting: can ``encoder`` (an EncoderConfig) learn its codebook here?
 
     LBG needs at least ``n_levels`` distinct spectra per codebook; a source that is
@@ -177,7 +178,8 @@ def check_codebook(encoder, trajectories: list[np.ndarray], key: str) -> None:
         short_time_spectra(normalizer.transform(x), encoder.window, hop, encoder.spectrum,
                            encoder.fft_mode) for x in trajectories])  # (windows, d, F)
     groups = ([("", spectra.reshape(len(spectra), -1))] if encoder.layout == "joined" else
-              [(f" in column {r + 1}", spectra[:, r, :]) for r in range(spectra.shape[1])])
+              [(f" in column {columns[r] if columns else r + 1!r}", spectra[:, r, :])
+               for r in range(spectra.shape[1])])
     for where, vectors in groups:
         distinct = len(np.unique(vectors, axis=0))
         if distinct < encoder.n_levels:

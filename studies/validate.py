@@ -347,7 +347,8 @@ def content_digest(sequences: list[np.ndarray]) -> str:
 def check_source(encoder: EncoderConfig, trajectories: list[Trajectory], key: str) -> None:
     """The codebook can be learned from the source (``config.check_codebook``)."""
     try:
-        check_codebook(encoder, [t.data for t in trajectories], key)
+        check_codebook(encoder, [t.data for t in trajectories], key,
+                       list(trajectories[0].columns))
     except ValueError as exc:
         raise InputError(str(exc)) from exc
 

@@ -105,6 +105,8 @@ def test_a_parquet_list_column_is_named(tmp_path):
     ("constant", [], r"study.data.source: every column takes one value throughout the set"),
     ("tiny", [], r"study.data.source: has 6 distinct spectra \(6 windows of 16 samples in "
                  r"1 file\(s\)\), fewer than study.encoder.n_levels=16"),
+    ("pedal constant", ["study.encoder.layout=streams"],
+     r"study.data.source: has 1 distinct spectra in column 'pedal'"),
     ("demos", ["study.encoder.n_levels=4096"],
      r"study.data.source: has \d+ distinct spectra .*fewer than study.encoder.n_levels=4096"),
 ])
@@ -113,11 +115,13 @@ def test_a_source_without_enough_distinct_spectra_is_an_error(styles, tmp_path, 
     def constant(frame):
         return frame.assign(steer=1.0, pedal=2.0)
 
-    if case == "constant":
+    if case in ("constant", "pedal constant"):
         source = tmp_path / "const"
         source.mkdir()
         for path in sorted((styles / "demos").glob("*.csv"))[:3]:
-            constant(pd.read_csv(path)).to_csv(source / path.name, index=False)
+            frame = pd.read_csv(path)
+            frame = constant(frame) if case == "constant" else frame.assign(pedal=2.0)
+            frame.to_csv(source / path.name, index=False)
     elif case == "tiny":
         source = tmp_path / "tiny"
         source.mkdir()
