@@ -171,8 +171,8 @@ def check_codebook(encoder, trajectories: list[np.ndarray], key: str,
     normalizer = Normalizer().fit(trajectories)
     if normalizer.constant_.all():
         raise ValueError(f"{key}: every column takes one value throughout the set "
-                         f"({len(trajectories)} file(s), {len(pooled)} samples): a constant "
-                         "signal has nothing to encode")
+                         f"({len(trajectories)} file(s), {len(pooled)} samples): a "
+                         "constant signal has nothing to encode")
     hop = encoder.window // 2 if encoder.hop is None else encoder.hop
     spectra = np.concatenate([
         short_time_spectra(normalizer.transform(x), encoder.window, hop, encoder.spectrum,

@@ -28,6 +28,7 @@ from hmmskill.metrics import free_parameters, roc_auc
 from .app import RunContext
 from .config import EncoderConfig, HMMConfig, check_model, require, require_positive
 from .validate import (
+    FLOOR_ZERO,
     SOURCE,
     DataConfig,
     budget_note,
@@ -156,6 +157,8 @@ def run(study: RankStudy, ctx: RunContext) -> None:
     hmm = study.hmm.build(encoder.n_symbols_, ctx.seed_for("hmm"))
     budget = budget_note(hmm, int(lengths.sum()), "HMM of the operations",
                          study.symbols_per_parameter)
+    if study.hmm.floor == 0:
+        budget = "; ".join(filter(None, [budget, FLOOR_ZERO]))
     curve = []
     study.hmm.fit(hmm, symbols, callback=lambda k, model: curve.append(
         model.score_many(symbols)))

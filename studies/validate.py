@@ -212,7 +212,8 @@ def _check_range(trajectories: list[Trajectory], source: list[Trajectory]) -> No
         if (z > MAX_DEVIATIONS).any():
             i, j = np.argwhere(z > MAX_DEVIATIONS)[0]
             raise TrajectoryError(
-                f"{t.path}: the value {float(t.data[i, j])!r} at {describe_row(t.path, i)}, "
+                f"{t.path}: the value {float(t.data[i, j])!r} at "
+                f"{describe_row(t.path, i)}, "
                 f"column {t.columns[j]!r} is {z[i, j]:.3g} source standard deviations from "
                 f"the source's mean (at most {MAX_DEVIATIONS:g}): its spectra would "
                 "overflow in the source's units; check the file or its units")
@@ -247,6 +248,11 @@ def _long_enough(trajectories: list[Trajectory], key: str, window: int, skip: bo
             f"one window (study.encoder.window={window}), e.g. {short[0].path} "
             f"({len(short[0])} rows)")
     return kept
+
+
+#: the note of every score when output probabilities are not floored
+FLOOR_ZERO = ("study.hmm.floor=0: a symbol the training set never produced has "
+              "probability 0, so a trajectory holding one scores -inf and its sigma is 0")
 
 
 def budget_note(hmm, n_symbols: int, what: str, per_parameter: float) -> str:
@@ -297,6 +303,9 @@ def run(study: ValidateStudy, ctx: RunContext) -> None:
     hmm = study.hmm.build(encoder.n_symbols_, ctx.seed_for("hmm"))
     notes = {name: budget_note(hmm, counts[name], f"an HMM trained on set {name!r}",
                                study.symbols_per_parameter) for name in sets}
+    if study.hmm.floor == 0:
+        notes = {name: "; ".join(filter(None, [note, FLOOR_ZERO]))
+                 for name, note in notes.items()}
     study.hmm.fit(hmm, flat[SOURCE], what="of the source")
     ctx.recording.series("hmm/training/loglik", hmm.history_, timeline="iteration")
     ctx.results.add("hmm/free_parameters", free_parameters(hmm),
@@ -355,8 +364,8 @@ def check_source(encoder: EncoderConfig, trajectories: list[Trajectory], key: st
 
 def _sigmas(study, ctx, hmm, flat, notes, counts, sets, content) -> dict[str, tuple]:
     sigmas = {}
-    for name, seqs in progress(flat.items(), desc="sigma and its bootstrap", total=len(flat),
-                               unit="set"):
+    for name, seqs in progress(flat.items(), desc="sigma and its bootstrap",
+                               total=len(flat), unit="set"):
         low, high, _ = bootstrap_similarity(
             hmm, flat[SOURCE], seqs, n_boot=study.n_boot, confidence=study.confidence,
             random_state=ctx.seed_for(f"boot/{content[name]}"))

@@ -216,3 +216,13 @@ def test_an_empty_label_names_its_line(tmp_path):
         run_inprocess(tmp_path, "rank", f"study.data.source={tmp_path / 'ops'}",
                       "study.data.labels=labels.csv", "study.data.good=[fine]")
     assert_nothing_written(tmp_path)
+
+
+def test_floor_zero_is_allowed_and_its_consequence_is_in_the_notes(styles, tmp_path):
+    run = run_inprocess(tmp_path, "validate", f"study.data.source={styles / 'demos'}",
+                        f"+study.data.compare.other={styles / 'other'}", "study.hmm.floor=0",
+                        *QUICK)
+    table = pd.read_csv(run / "results.csv", keep_default_na=False).set_index("quantity")
+    for name in ("source", "other"):
+        assert "study.hmm.floor=0" in table.loc[f"sigma/{name}", "note"]
+        assert "-inf" in table.loc[f"sigma/{name}", "note"]

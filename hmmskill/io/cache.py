@@ -95,7 +95,8 @@ def code_digest(code: Code) -> str:
             if not _by_source(item):
                 digest.update(f"{name}: {_version(item)}\n".encode())
                 continue
-            root = Path(next(iter(getattr(item, "__path__", [])), Path(item.__file__).parent))
+            paths = getattr(item, "__path__", None)
+            root = Path(next(iter(paths))) if paths else Path(item.__file__).parent
             for path in _module_files(item):
                 digest.update(f"{name}/{path.relative_to(root).as_posix()}\n".encode())
                 digest.update(path.read_bytes())
