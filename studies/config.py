@@ -158,6 +158,10 @@ def check_model(study, prefix: str = "study") -> None:
                 "that high makes every output probability uniform)")
 
 
+def _count(trajectories) -> str:
+    return f"{len(trajectories)} trajector{'y' if len(trajectories) == 1 else 'ies'}"
+
+
 def check_codebook(encoder, trajectories: list[np.ndarray], key: str,
                    columns: list[str] | None = None) -> None:
     """Before any fitting: can ``encoder`` (an EncoderConfig) learn its codebook here?
@@ -171,7 +175,7 @@ def check_codebook(encoder, trajectories: list[np.ndarray], key: str,
     normalizer = Normalizer().fit(trajectories)
     if normalizer.constant_.all():
         raise ValueError(f"{key}: every column takes one value throughout the set "
-                         f"({len(trajectories)} file(s), {len(pooled)} samples): a "
+                         f"({_count(trajectories)}, {len(pooled)} samples): a "
                          "constant signal has nothing to encode")
     hop = encoder.window // 2 if encoder.hop is None else encoder.hop
     spectra = np.concatenate([
@@ -185,7 +189,7 @@ def check_codebook(encoder, trajectories: list[np.ndarray], key: str,
         if distinct < encoder.n_levels:
             raise ValueError(
                 f"{key}: has {distinct} distinct spectra{where} ({len(vectors)} windows of "
-                f"{encoder.window} samples in {len(trajectories)} file(s)), fewer than "
+                f"{encoder.window} samples in {_count(trajectories)}), fewer than "
                 f"study.encoder.n_levels={encoder.n_levels}: LBG cannot fill that many "
                 "codewords; lower n_levels or give more (or more varied) data")
 

@@ -40,8 +40,15 @@ from hmmskill.worlds import sm2
 from hmmskill.worlds.sm2 import arm
 from hmmskill.worlds.sm2.io import FORMAT_VERSION, from_arrays, to_arrays
 
-from .app import RunContext
-from .config import EncoderConfig, HMMConfig, check_model, require, require_positive
+from .app import InputError, RunContext
+from .config import (
+    EncoderConfig,
+    HMMConfig,
+    check_codebook,
+    check_model,
+    require,
+    require_positive,
+)
 
 log = logging.getLogger(__name__)
 
@@ -142,9 +149,14 @@ def run(study: Sm2Study, ctx: RunContext) -> None:
     _data_rows(study, operations, ctx)
     _typical_figure(operations, ctx)
 
+    signals = [SIGNALS[study.SPACE](op) for op in operations]
+    try:  # a codebook larger than the data's variety fails here, not inside LBG
+        check_codebook(study.encoder, signals, f"the {len(operations)} simulated operations")
+    except ValueError as exc:
+        raise InputError(str(exc)) from exc
     encoder = study.encoder.build(random_state=ctx.seed_for("sm2/encoder"))
     log.info("%s: encoding (LBG, %d levels)", study.name, study.encoder.n_levels)
-    symbols = encoder.fit_transform([SIGNALS[study.SPACE](op) for op in operations])
+    symbols = encoder.fit_transform(signals)
     lengths = np.array([len(s) for s in symbols])
     log.info("%s: %d operations -> %d symbols (%s codebook(s) of %s)", study.name,
              len(symbols), lengths.sum(), encoder.n_streams_, encoder.n_symbols_)

@@ -104,7 +104,7 @@ def test_a_parquet_list_column_is_named(tmp_path):
 @pytest.mark.parametrize("case, overrides, message", [
     ("constant", [], r"study.data.source: every column takes one value throughout the set"),
     ("tiny", [], r"study.data.source: has 6 distinct spectra \(6 windows of 16 samples in "
-                 r"1 file\(s\)\), fewer than study.encoder.n_levels=16"),
+                 r"1 trajectory\), fewer than study.encoder.n_levels=16"),
     ("pedal constant", ["study.encoder.layout=streams"],
      r"study.data.source: has 1 distinct spectra in column 'pedal'"),
     ("demos", ["study.encoder.n_levels=4096"],
@@ -132,6 +132,17 @@ def test_a_source_without_enough_distinct_spectra_is_an_error(styles, tmp_path, 
     with pytest.raises(InputError, match=message):
         run_inprocess(tmp_path, "validate", f"study.data.source={source}", *overrides)
     assert_nothing_written(tmp_path)
+
+
+def test_sm2_checks_its_codebook_before_lbg(tmp_path):
+    with pytest.raises(InputError, match=r"the 14 simulated operations: has \d+ distinct "
+                                         r"spectra .*in 14 trajectories\), fewer than "
+                                         r"study.encoder.n_levels=4096"):
+        run_inprocess(tmp_path, "sm2_cartesian", "study.encoder.n_levels=4096",
+                      "study.hmm.floor=1e-5")
+    # the simulated operations are fine and stay cached for the next run; no results
+    assert not (tmp_path / "run" / "results.csv").exists()
+    assert not (tmp_path / "run" / "recording.rrd").exists()
 
 
 def test_rank_checks_its_codebook_too(tmp_path):
