@@ -122,9 +122,11 @@ def split_subsequences(
     recording is trained as many shorter sequences. A last piece shorter than
     ``min_length`` (default ``length // 2``) is dropped.
     """
-    if not isinstance(length, (int, np.integer)) or length < 1:
+    if not is_int(length) or length < 1:
         raise ValueError(f"subsequence length must be an int >= 1, got {length!r}")
     min_length = length // 2 if min_length is None else min_length
+    if not is_int(min_length) or not 0 <= min_length <= length:
+        raise ValueError(f"min_length must be an int in [0, length={length}], got {min_length!r}")
     symbols = np.asarray(symbols)
     pieces = [symbols[i:i + length] for i in range(0, len(symbols), length)]
     pieces = [p for p in pieces if len(p) >= max(1, min_length)]
