@@ -4,12 +4,12 @@ import matplotlib
 
 matplotlib.use("Agg")
 
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pytest  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+import pytest
 
-from hmmskill.io.figures import ranking_plot  # noqa: E402
-from studies.sm2 import monitor_curve_plot  # noqa: E402
+from hmmskill.io.figures import ranking_plot
+from studies.sm2 import monitor_curve_plot
 
 
 def assert_annotations_inside(fig):

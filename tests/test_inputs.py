@@ -103,8 +103,8 @@ def test_a_parquet_list_column_is_named(tmp_path):
 
 @pytest.mark.parametrize("case, overrides, message", [
     ("constant", [], r"study.data.source: every column takes one value throughout the set"),
-    ("tiny", [], r"study.data.source: has 6 distinct spectra \(6 windows of 16 samples in "
-                 r"1 trajectory\), fewer than study.encoder.n_levels=16"),
+    ("tiny", [], (r"study.data.source: has 6 distinct spectra \(6 windows of 16 samples in "
+                  r"1 trajectory\), fewer than study.encoder.n_levels=16")),
     ("pedal constant", ["study.encoder.layout=streams"],
      r"study.data.source: has 1 distinct spectra in column 'pedal'"),
     ("demos", ["study.encoder.n_levels=4096"],

@@ -22,7 +22,8 @@ SKIP = shutil.ignore_patterns(".git", ".venv", "outputs", "build", "dist", "*.eg
 
 def run(*args, **kwargs):
     kwargs.setdefault("timeout", 300)
-    return subprocess.run([str(a) for a in args], capture_output=True, text=True, **kwargs)
+    return subprocess.run([str(a) for a in args], capture_output=True, text=True, check=False,
+                          **kwargs)
 
 
 def build_wheel(tmp: Path) -> Path:
@@ -116,7 +117,7 @@ def test_info_prints_each_line_once(installed):
 
 
 def test_bash_tab_completion_as_hydra_documents_it(installed):
-    bin_dir, env, tmp = installed
+    _, env, tmp = installed  # hmmskill is found on the venv's PATH, as a user's shell would
     script = ('eval "$(hmmskill -sc install=bash)"\n'
               'complete -p hmmskill\n'
               'COMP_LINE="hmmskill study="; COMP_WORDS=(hmmskill study=); COMP_CWORD=1\n'

@@ -24,7 +24,7 @@ from hmmskill.io.trajectories import (
     save_trajectory,
 )
 
-SETTINGS = settings(max_examples=int(os.environ.get("HMMSKILL_EXAMPLES", 60)), deadline=None,
+SETTINGS = settings(max_examples=int(os.environ.get("HMMSKILL_EXAMPLES", "60")), deadline=None,
                     suppress_health_check=[HealthCheck.function_scoped_fixture])
 
 

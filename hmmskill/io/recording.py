@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+from typing import Self
 
 import numpy as np
 import rerun as rr
@@ -59,7 +60,7 @@ class Recording:
         self.stream.disconnect()
         os.replace(self._tmp, self.path)
 
-    def __enter__(self) -> Recording:
+    def __enter__(self) -> Self:
         return self
 
     def __exit__(self, exc_type, exc, tb) -> None:
