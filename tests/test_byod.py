@@ -33,7 +33,8 @@ from hmmskill.hmm import DiscreteHMM
 from hmmskill.io.recording import read_row_counts
 from hmmskill.io.trajectories import TrajectoryError, load_trajectory, save_trajectory
 from hmmskill.metrics import free_parameters, parameter_budget, roc_auc
-from studies.app import run_study
+from hmmskill.similarity import similarity, split_subsequences
+from studies.app import RunContext, resolve, run_study
 from studies.config import register
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -162,7 +163,8 @@ def test_validate_readme_command_sigma_near_one_for_the_same_hmm(styles):
         r["sigma/policy/ci_high"])
     assert float(r["symmetric/policy"]) > 0.7
     assert float(r["symmetric/other"]) < 0.5 * float(r["symmetric/policy"])
-    assert 0 < float(r["sigma/source_heldout"]) < 1.5
+    assert float(r["sigma/source_heldout"]) == pytest.approx(
+        heldout_by_hand(styles / "demos"), rel=1e-9)
     scores = pd.read_csv(run / "scores.csv")
     assert sorted(scores.groupby("set").size().items()) == [("other", 8), ("policy", 8),
                                                             ("source", 10)]
@@ -171,6 +173,26 @@ def test_validate_readme_command_sigma_near_one_for_the_same_hmm(styles):
     assert counts["/data/policy/fresh_001/steer"] == 1200  # 24 s at 50 Hz
     n_windows = scores.query("trajectory == 'fresh_001'")["symbols"].item()
     assert counts["/hmm/window_loglik/policy/fresh_001"] == n_windows
+
+
+def heldout_by_hand(demos: Path) -> float:
+    """sigma/source_heldout from the library's parts: the encoder fitted on all source
+    files, an HMM trained on the 1st, 3rd, ... files' pieces, the others compared."""
+    register()
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        cfg = compose(config_name="config", overrides=["study=validate", "scale=smoke"])
+    study, _ = resolve(cfg)
+    ctx = RunContext(demos, 0, "smoke", cache=None, recording=None)
+    trajectories = [load_trajectory(p, time_column="time") for p in sorted(demos.glob("*.csv"))]
+    encoder = study.encoder.build(random_state=ctx.seed_for("encoder"))
+    symbols = encoder.fit([t.data for t in trajectories]).transform_many(
+        [t.data for t in trajectories])
+    pieces = [split_subsequences(s, study.subsequence, 1) for s in symbols]
+    train = [p for ps in pieces[0::2] for p in ps]
+    test = [p for ps in pieces[1::2] for p in ps]
+    half = study.hmm.fit(study.hmm.build(encoder.n_symbols_, ctx.seed_for("hmm/heldout")),
+                         train)
+    return similarity(half, train, test)
 
 
 def test_rank_puts_the_sluggish_operations_at_the_bottom(tmp_path):

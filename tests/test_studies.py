@@ -219,3 +219,37 @@ def test_a_users_mistake_is_one_line_without_a_traceback(tmp_path):
     assert proc.returncode == 1
     assert "error: study.n_runs must be > 0, got -3" in proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+def test_toy_sigmas_match_the_library_by_hand(smoke_sweep):
+    """The toy study's sigma and symmetric sigma of model2, recomputed from the world,
+    the encoder, the HMM and Eq. 7 directly, and the orderings the paper argues for."""
+    from hmmskill.similarity import similarity, split_subsequences, symmetric_similarity
+    from studies.app import RunContext
+
+    study, _ = resolve(composed("study=toy", "scale=smoke"))
+    ctx = RunContext(smoke_sweep, 0, "smoke", cache=None, recording=None)
+    shape = (study.n_runs, study.run_steps)
+    outputs = {name: toy.simulate(toy.COEFFICIENTS[name], toy.random_input(
+        shape, study.input_std, study.input_correlation, ctx.rng(f"input/{name}")))
+        for name in ("system", "model2")}
+    encoder = study.encoder.build(random_state=ctx.seed_for("encoder"))
+    encoder.fit([y[:, None] for y in outputs["system"]])
+    pieces = {name: [p for y in runs
+                     for p in split_subsequences(encoder.transform(y[:, None]),
+                                                 study.subsequence)]
+              for name, runs in outputs.items()}
+    hmm = study.hmm.fit(study.hmm.build(encoder.n_symbols_, ctx.seed_for("hmm")),
+                        pieces["system"])
+    own = study.hmm.fit(study.hmm.build(encoder.n_symbols_, ctx.seed_for("hmm")),
+                        pieces["model2"])
+    rows = pd.read_csv(smoke_sweep / "0_toy_scale=smoke" / "results.csv").set_index(
+        "quantity")["reproduced"].astype(float)
+    assert rows["sigma/model2"] == pytest.approx(
+        similarity(hmm, pieces["system"], pieces["model2"]), rel=1e-9)
+    assert rows["symmetric/model2"] == pytest.approx(
+        symmetric_similarity(hmm, own, pieces["system"], pieces["model2"]), rel=1e-9)
+    # model1 diverges: far below the others, one-sided and symmetric
+    assert rows["sigma/model1"] < 0.5 * min(rows["sigma/model2"], rows["sigma/system_fresh"])
+    assert rows["symmetric/model1"] < 0.5 * rows["symmetric/model2"]
+    assert rows["symmetric/order_model2>model3>model1"] == 1.0
