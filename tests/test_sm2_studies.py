@@ -12,7 +12,7 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 import pytest  # noqa: E402
 
-from hmmskill.io.recording import read_row_counts  # noqa: E402
+from hmmskill.io.recording import read_row_counts, read_series  # noqa: E402
 from hmmskill.worlds.sm2 import record_operation  # noqa: E402
 from hmmskill.worlds.sm2.io import from_arrays, to_arrays  # noqa: E402
 from hmmskill.metrics import iterations_to_converge  # noqa: E402
@@ -131,7 +131,14 @@ def test_study_writes_scores_results_figures_and_recording(runs, space):
     assert worst == scores.trajectory[scores.score.idxmin()]
     assert str(table.loc["best", "paper"]) == {"cartesian": "95", "joint": "77",
                                                "velocity": "49"}[space]
-    assert 1 <= table.loc["iterations_to_converge", "reproduced"] <= 8
+    # the convergence rows from the training curve the recording holds
+    _, curve = read_series(folder / "recording.rrd", "hmm/training/loglik", "iteration")
+    assert len(curve) == 9  # the initial model and 8 smoke iterations
+    assert table.loc["iterations_to_converge", "reproduced"] == iterations_to_converge(
+        curve, 0.01)
+    assert table.loc["loglik_rise_at_6", "reproduced"] == pytest.approx(
+        (curve[6] - curve[0]) / (curve[-1] - curve[0]), rel=1e-12)
+    assert np.all(np.diff(curve) > 0)  # Baum-Welch: every iteration gains
     for quantity in ("auc/total", "auc/per_symbol", f"online/spearman_after_{N_SMOKE}",
                      "monitor/detection_rate", "monitor/false_alarms_per_minute"):
         assert quantity in table.index

@@ -158,3 +158,21 @@ def entities_outside_views(path: str | os.PathLike, blueprint: rrb.Blueprint) ->
     return sorted(entity for entity, info in logged_entities(path).items()
                   if info["archetypes"] and not any(view_shows(v, entity, info["archetypes"])
                                                     for v in views))
+
+
+def read_series(path: str | os.PathLike, entity: str, timeline: str = "step"
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """(times on ``timeline``, values) of one scalar series of a recording, in time order."""
+    times, values = [], []
+    reader = rr.chunk.RrdReader(str(path))
+    for chunk in reader.stream().filter(content="/" + entity.lstrip("/")).to_chunks():
+        batch = chunk.to_record_batch()
+        if "Scalars:scalars" not in batch.schema.names:
+            continue
+        times.append(batch.column(timeline).to_numpy())
+        values.append(np.array([v[0] for v in batch.column("Scalars:scalars").to_pylist()]))
+    if not times:
+        raise KeyError(f"{path} has no scalar series {entity!r}")
+    times, values = np.concatenate(times), np.concatenate(values)
+    order = np.argsort(times, kind="stable")
+    return times[order], values[order]
