@@ -13,10 +13,10 @@ import pandas as pd  # noqa: E402
 import pytest  # noqa: E402
 
 from hmmskill.io.recording import read_row_counts, read_series  # noqa: E402
-from hmmskill.worlds.sm2 import record_operation  # noqa: E402
-from hmmskill.worlds.sm2.io import from_arrays, to_arrays  # noqa: E402
 from hmmskill.metrics import iterations_to_converge  # noqa: E402
 from hmmskill.monitor import alarm_starts, score_alarms, window_end_samples  # noqa: E402
+from hmmskill.worlds.sm2 import record_operation  # noqa: E402
+from hmmskill.worlds.sm2.io import from_arrays, to_arrays  # noqa: E402
 from studies import sm2  # noqa: E402
 from studies.config import EncoderConfig  # noqa: E402
 from studies.sm2_cartesian import Sm2Cartesian  # noqa: E402
