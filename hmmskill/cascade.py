@@ -527,6 +527,32 @@ class CascadeNetwork:
             raise RuntimeError("CascadeNetwork is not fitted: call fit(X, Y) first")
 
 
+class NetworkCommittee:
+    """The mean output of fitted networks: a committee (Perrone and Cooper, 1993).
+
+    Networks grown from different seeds on the same data agree where the data are dense
+    and differ where they are thin; in closed loop a single network's error there
+    compounds (a learned driver that brakes to a standstill before one curve stays
+    there). Their mean keeps what they agree on and shrinks what they do not.
+    """
+
+    def __init__(self, networks):
+        self.networks = list(networks)
+        if not self.networks:
+            raise ValueError("a committee needs at least one fitted network, got none")
+        sizes = {net.n_features_in_ for net in self.networks}
+        if len(sizes) != 1:
+            raise ValueError(f"the committee's networks take different inputs: {sorted(sizes)}")
+
+    def predict(self, X) -> np.ndarray:
+        """The members' mean of :meth:`CascadeNetwork.predict`."""
+        return np.mean([net.predict(X) for net in self.networks], axis=0)
+
+    def predict_one(self, x) -> np.ndarray:
+        """The members' mean of :meth:`CascadeNetwork.predict_one`."""
+        return np.mean([net.predict_one(x) for net in self.networks], axis=0)
+
+
 def _candidate_outputs(w: np.ndarray, design: np.ndarray, names: np.ndarray) -> np.ndarray:
     """Outputs (n_candidates, n_samples) of candidates ``w`` (activation ``names[c]``)
     on rows ``design``; a diverged candidate's outputs are non-finite, not an error."""

@@ -148,9 +148,10 @@ def _report_drives(study, drives, models, symbols, encoder, ctx: RunContext) -> 
         activations = pd.Series(arrays["activations"]).value_counts().to_dict()
         validation = arrays["validation"]
         chosen = int(arrays["chosen"])
+        labels = [f"#{k + 1}" for k in range(study.model_candidates)] + ["#committee"]
         ctx.results.add(f"cascade/{name}_model/chosen_candidate", chosen + 1,
                         note="of " + ", ".join(
-                            f"#{k + 1}: {int(ev)} off-road, speed {ratio:.2f}x"
+                            f"{labels[k]}: {int(ev)} off-road, speed {ratio:.2f}x"
                             for k, (ev, ratio) in enumerate(validation))
                              + f" on a {study.validation_minutes:g}-min validation road "
                                "with the demonstrations' perturbations (moving at >= "

@@ -12,16 +12,16 @@ For each subject:
 - the **source drive**: ``drive_minutes`` of ordinary driving, the data of the
   validating HMM (the paper's source sequence);
 - the **demonstrations**: ``drive_minutes`` more on another road while the car is
-  perturbed (``demonstrations``: motor noise, swerves and forced stops; see
-  ``hmmskill.worlds.driving.perturb``), labelled with the driver's own commands (DART);
-  ``train_samples`` rows of it train the model;
+  perturbed (``demonstrations``: motor noise, swerves, forced stops at random and while
+  the driver brakes; see ``hmmskill.worlds.driving.perturb``), labelled with the
+  driver's own commands (DART); ``train_samples`` rows of it train the model;
 - the **model**: ``model_candidates`` cascade networks of the same settings and
-  different seeds; each drives a validation road under the demonstrations'
-  perturbations (so a candidate that cannot pull away after a stop shows it there), and
-  the one that drives best there (moving, then fewest lane departures, then speed
-  closest to its driver's on the same perturbed road) is kept, as the paper chose its
-  models "so that the model keeps to the road". No HMM and no sigma take part in that
-  choice;
+  different seeds, and (``committee``) their mean output as one more candidate; each
+  drives a validation road under the demonstrations' perturbations (so a candidate
+  that cannot pull away after a stop shows it there), and the one that drives best
+  there (moving, then fewest lane departures, then speed closest to its driver's on
+  the same perturbed road) is kept, as the paper chose its models "so that the model
+  keeps to the road". No HMM and no sigma take part in that choice;
 - optionally (``dagger_iterations`` > 0; off by default) DAgger: the kept model drives,
   the synthetic driver labels the states it visits, and the model is retrained on all
   data. It needs an expert who can label any state, which a person cannot be, so it is
@@ -39,7 +39,7 @@ from typing import Any, Dict
 
 import numpy as np
 
-from hmmskill.cascade import CascadeNetwork
+from hmmskill.cascade import CascadeNetwork, NetworkCommittee
 from hmmskill.encoding import SymbolEncoder
 from hmmskill.hmm import DiscreteHMM
 from hmmskill.similarity import split_subsequences
@@ -100,6 +100,7 @@ class DrivingSettings:
     drivers: Dict[str, DriverConfig] = field(default_factory=dict)
     cascade: Dict[str, Any] = field(default_factory=dict)
     model_candidates: int = 3
+    committee: bool = True
     validation_minutes: float = 10.0
     dagger_iterations: int = 0
     subsequence: int = 100
@@ -225,6 +226,7 @@ def train_model(settings: DrivingSettings, name: str, ctx: RunContext,
            "train_samples": settings.train_samples, "n_steps": settings.n_steps,
            "validation_minutes": settings.validation_minutes,
            "dagger_iterations": settings.dagger_iterations, "validation": "perturbed",
+           "committee": settings.committee,
            "seeds": [road_seed, validation_seed, drive_seed, *seeds.values(), *net_seeds]}
     car, task = settings.car.build(), settings.task.build()
     perturbation = settings.demonstrations.build()
@@ -238,6 +240,19 @@ def train_model(settings: DrivingSettings, name: str, ctx: RunContext,
         return CascadeNetwork(n_hidden=hidden_units, random_state=seed,
                               **settings.cascade).fit(X, Y)
 
+    def refit(X, Y, k):  # candidate k again, on more data (DAgger)
+        if k == len(net_seeds):
+            return NetworkCommittee(fit(X, Y, seed) for seed in net_seeds)
+        return fit(X, Y, net_seeds[k])
+
+    def validate(k, net, what):
+        trial = drive(validation_road, model_driver(net), n_validation, drive_seed,
+                      car=car, task=task, perturbation=perturbation)
+        ratio = trial.v_eta.mean() / validation_reference().v_eta.mean()
+        log.info("driving: %s drives the validation road: %d off-road events, speed "
+                 "%.2f of %s's", what, trial.off_road_events, ratio, name)
+        return (ratio < 0.5, trial.off_road_events, abs(ratio - 1), k, net, ratio)
+
     def validation_reference() -> DriveLog:
         params_key = {"driver": asdict(params), "perturbation": asdict(perturbation)}
         return _cached_drive(settings, ctx, f"{name} on the validation road", params_key,
@@ -249,22 +264,19 @@ def train_model(settings: DrivingSettings, name: str, ctx: RunContext,
         rng = np.random.default_rng(seeds["samples"])
         rows = rng.choice(len(X), size=min(settings.train_samples, len(X)), replace=False)
         X, Y = X[rows], Y[rows]
-        candidates = []
+        candidates, nets = [], []
         for k, seed in enumerate(net_seeds):
             log.info("driving: training %s's cascade network %d/%d (%d units, %d inputs, "
                      "%d samples) ...", name, k + 1, len(net_seeds), hidden_units,
                      X.shape[1], len(X))
-            net = fit(X, Y, seed)
+            nets.append(fit(X, Y, seed))
             if len(net_seeds) == 1:  # nothing to choose from: no validation drive
-                candidates.append((False, 0, 0.0, k, net, np.nan))
-                break
-            trial = drive(validation_road, model_driver(net), n_validation, drive_seed,
-                          car=car, task=task, perturbation=perturbation)
-            ratio = trial.v_eta.mean() / validation_reference().v_eta.mean()
-            log.info("driving: candidate %d drives the validation road: %d off-road "
-                     "events, speed %.2f of %s's", k + 1, trial.off_road_events, ratio, name)
-            candidates.append((ratio < 0.5, trial.off_road_events, abs(ratio - 1), k, net,
-                               ratio))
+                candidates.append((False, 0, 0.0, k, nets[0], np.nan))
+            else:
+                candidates.append(validate(k, nets[k], f"candidate {k + 1}"))
+        if settings.committee and len(nets) > 1:
+            candidates.append(validate(len(nets), NetworkCommittee(nets),
+                                       f"the committee of the {len(nets)} networks"))
         *_, chosen, net, _ = min(candidates, key=lambda c: c[:4])
         for iteration in range(settings.dagger_iterations):
             visited = drive(validation_road, model_driver(net), n_validation,
@@ -272,8 +284,9 @@ def train_model(settings: DrivingSettings, name: str, ctx: RunContext,
                             labeller=make_driver(params))
             Xd, Yd = model_features(visited, prev_states, prev_commands)
             X, Y = np.vstack([X, Xd]), np.vstack([Y, Yd])
-            net = fit(X, Y, net_seeds[chosen])
+            net = refit(X, Y, chosen)
             log.info("driving: DAgger iteration %d: %d samples", iteration + 1, len(X))
+        members = net.networks if isinstance(net, NetworkCommittee) else [net]
         rms = np.sqrt(np.mean((net.predict(X) - Y) ** 2, axis=0))
         log.info("driving: %s's model (candidate %d) drives %.1f min on a new road ...",
                  name, chosen + 1, settings.drive_minutes)
@@ -283,8 +296,9 @@ def train_model(settings: DrivingSettings, name: str, ctx: RunContext,
                  "%.2f of its driver's", name, result.wall_time, result.off_road_events,
                  result.v_eta.mean() / reference.v_eta.mean())
         return {**result.to_arrays(), "train_rms": rms,
-                "activations": np.array(net.activations_),
-                "history": np.asarray(net.history_), "n_inputs": np.array(X.shape[1]),
+                "activations": np.array(members[0].activations_),
+                "history": np.mean([m.history_ for m in members], axis=0),
+                "n_inputs": np.array(X.shape[1]), "members": np.array(len(members)),
                 "chosen": np.array(chosen),
                 "validation": np.array([[c[1], c[5]] for c in
                                         sorted(candidates, key=lambda c: c[3])])}

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from hmmskill import _ndekf
-from hmmskill.cascade import ACTIVATIONS, CascadeNetwork
+from hmmskill.cascade import ACTIVATIONS, CascadeNetwork, NetworkCommittee
 
 
 def _sin_square(n, seed):
@@ -347,3 +347,27 @@ def test_ndekf_settings_do_not_touch_the_adam_trainer():
 def test_bad_ndekf_settings_name_the_field(kwargs, field):
     with pytest.raises(ValueError, match=field):
         CascadeNetwork(**kwargs)
+
+
+def test_committee_outputs_the_members_mean_on_both_paths():
+    X, y = _sin_square(300, seed=3)
+    Y = np.column_stack([y, 10 * X[:, 0]])
+    members = [CascadeNetwork(n_hidden=3, candidate_epochs=20, random_state=k).fit(X, Y)
+               for k in range(3)]
+    committee = NetworkCommittee(members)
+    outputs = np.stack([m.predict(X[:40]) for m in members])
+    assert not np.allclose(outputs[0], outputs[1])  # the members differ, so the mean matters
+    np.testing.assert_allclose(committee.predict(X[:40]), outputs.mean(axis=0))
+    for x, row in zip(X[:5], committee.predict(X[:5])):
+        np.testing.assert_allclose(committee.predict_one(x), row, rtol=1e-10, atol=1e-12)
+
+
+def test_committee_refuses_no_members_and_members_of_different_inputs():
+    X, y = _sin_square(100, seed=4)
+    one = CascadeNetwork(n_hidden=1, candidate_epochs=5, random_state=0).fit(X, y)
+    wider = CascadeNetwork(n_hidden=1, candidate_epochs=5, random_state=0).fit(
+        np.column_stack([X, X[:, 0]]), y)
+    with pytest.raises(ValueError, match="at least one fitted network"):
+        NetworkCommittee([])
+    with pytest.raises(ValueError, match=r"different inputs: \[2, 3\]"):
+        NetworkCommittee([one, wider])

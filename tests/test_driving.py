@@ -403,6 +403,18 @@ def test_a_stop_halts_the_car_at_once_holds_the_brake_and_releases():
     assert released((0.0, 3000.0)) == (0.0, 3000.0) and released.speed_factor() == 1.0
 
 
+def test_braking_stops_come_only_while_the_driver_brakes():
+    # A certain stop per step of braking, none otherwise (no other disturbance).
+    perturber = Perturber(Perturbation(brake_stop_rate=60.0 * 50, stop_hold=0.02), dt=0.02)
+    perturber.reset(np.random.default_rng(1))
+    for _ in range(20):
+        assert perturber((0.0, 1500.0)) == (0.0, 1500.0)  # throttle: never stopped
+        assert perturber.speed_factor() == 1.0
+    executed = perturber((0.0, -800.0))  # the driver brakes: the car is stopped
+    assert perturber.speed_factor() == 0.0 and -6000.0 <= executed[1] < 0.0
+    assert Perturbation(brake_stop_rate=1.0).active and not Perturbation().active
+
+
 def test_stops_in_demonstrations_show_the_driver_pulling_away(road):
     spec = Perturbation(stop_rate=3.0, stop_hold=2.0)
     log = drive(road, make_driver("oliver"), SMOKE_STEPS, seed=4, perturbation=spec)

@@ -123,6 +123,18 @@ def test_speed_ratio_rows_compare_each_model_with_its_driver_on_the_same_road(sm
     assert "demonstrations done" in log  # the models trained on the perturbed drives
 
 
+def test_the_committee_of_the_candidates_is_validated_as_one_more_candidate(smoke_run):
+    rows = pd.read_csv(smoke_run / "results.csv", keep_default_na=False).set_index("quantity")
+    log = (smoke_run / "study.log").read_text()
+    for name in ("oliver", "stan"):
+        note = rows.loc[f"cascade/{name}_model/chosen_candidate", "note"]
+        assert re.findall(r"(#\w+): \d+ off-road", note) == ["#1", "#2", "#committee"]
+        chosen = int(rows.loc[f"cascade/{name}_model/chosen_candidate", "reproduced"])
+        assert 1 <= chosen <= 3
+        assert re.search(r"the committee of the 2 networks drives the validation road: "
+                         rf".* of {name}'s", log)
+
+
 def test_dagger_adds_the_states_the_model_visits(tmp_path):
     proc = run_app("study=driving", "scale=smoke", "study.dagger_iterations=1",
                    "study.model_candidates=1", "study.render_view=false",

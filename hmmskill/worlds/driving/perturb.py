@@ -16,6 +16,10 @@ of disturbance, each a setting of :class:`Perturbation` (all off by default):
 - stops: at a rate of `stop_rate` per minute the car is stopped at once and held
   there for `stop_hold` s by a brake of up to `stop_brake` N (uniform, one level per
   stop) that overrides the driver's pedal; the driver then pulls away;
+- stops while braking: at a rate of `brake_stop_rate` per minute of the driver's own
+  braking (chosen pedal < 0), the same stop: the error of a learned driver that brakes
+  harder than its driver before a curve and comes to a standstill there, where the
+  driver would have slowed and driven on;
 - speed drops: at a rate of `drop_rate` per minute the car loses most of its speed at
   once (multiplied by a factor uniform in [0, `drop_to`]), as after a collision with a
   soft obstacle, and the driver accelerates back to speed.
@@ -53,12 +57,13 @@ class Perturbation:
     stop_rate: float = 0.0
     stop_brake: float = 6000.0
     stop_hold: float = 2.0
+    brake_stop_rate: float = 0.0
     drop_rate: float = 0.0
     drop_to: float = 0.3
 
     def __post_init__(self):
         for name in ("steer_noise", "pedal_noise", "swerve_rate", "stop_rate", "stop_hold",
-                     "swerve_angle", "drop_rate"):
+                     "swerve_angle", "drop_rate", "brake_stop_rate"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"Perturbation.{name} must be >= 0, got {getattr(self, name)!r}")
         for name in ("noise_time", "swerve_time", "stop_brake"):
@@ -70,7 +75,7 @@ class Perturbation:
     @property
     def active(self) -> bool:
         return (self.steer_noise > 0 or self.pedal_noise > 0 or self.swerve_rate > 0
-                or self.stop_rate > 0 or self.drop_rate > 0)
+                or self.stop_rate > 0 or self.brake_stop_rate > 0 or self.drop_rate > 0)
 
 
 class Perturber:
@@ -101,6 +106,7 @@ class Perturber:
     def __call__(self, command) -> tuple[float, float]:
         spec, dt = self.spec, self.dt
         delta, pedal = float(command[0]), float(command[1])
+        braking = pedal < 0
         # Slow motor noise, an OU process of unit variance per channel.
         a = min(1.0, dt / spec.noise_time)
         self._noise = (1 - a) * self._noise + math.sqrt(a * (2 - a)) * self._rng.normal(size=2)
@@ -113,7 +119,8 @@ class Perturber:
             self._swerve_left -= dt
             delta = self._swerve_delta
         self._factor = 1.0
-        if self._stop <= 0 and self._event(spec.stop_rate):
+        if self._stop <= 0 and (self._event(spec.stop_rate)
+                                or (braking and self._event(spec.brake_stop_rate))):
             self._stop = spec.stop_hold
             self._stop_brake = self._rng.uniform(0.0, spec.stop_brake)
             self._factor = 0.0
