@@ -16,17 +16,16 @@ def is_int(value) -> bool:
     return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
 
 
-def _same(a, b) -> bool:
-    try:
-        return bool(a == b)
-    except (TypeError, ValueError):  # an array compared element by element
-        return False
-
-
 def is_real(value) -> bool:
     """A real number that is not a bool."""
     return (isinstance(value, (int, float, np.integer, np.floating))
             and not isinstance(value, (bool, np.bool_)))
+
+
+def _is_default(value, default) -> bool:
+    """Defaults are None, bools, numbers and strings: compare only like with like (an
+    array given where a number is the default is shown, not compared)."""
+    return value is default or (type(value) is type(default) and value == default)
 
 
 class Estimator:
@@ -42,8 +41,7 @@ class Estimator:
         """The class and the settings that differ from their defaults, as sklearn shows."""
         params = inspect.signature(type(self).__init__).parameters
         shown = [f"{name}={value!r}" for name, value in self.get_params().items()
-                 if params[name].default is inspect.Parameter.empty
-                 or not _same(value, params[name].default)]
+                 if not _is_default(value, params[name].default)]
         return f"{type(self).__name__}({', '.join(shown)})"
 
     def get_params(self, deep: bool = True) -> dict:
