@@ -619,7 +619,7 @@ class DiscreteHMM(Estimator):
 
     def sample(self, n_steps: int, random_state=None) -> tuple[np.ndarray, np.ndarray]:
         """Draw (symbols, states): symbols (n,) for one stream, else (n, R)."""
-        if not isinstance(n_steps, (int, np.integer)) or n_steps < 1:
+        if not is_int(n_steps) or n_steps < 1:
             raise ValueError(f"n_steps must be an int >= 1, got {n_steps!r}")
         self._check_params()
         rng = np.random.default_rng(random_state)

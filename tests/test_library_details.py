@@ -17,7 +17,8 @@ from hmmskill.similarity import (
     similarity_matrix,
     split_subsequences,
 )
-from hmmskill.spectra import n_coefficients
+from hmmskill.spectra import Normalizer, n_coefficients, short_time_spectra
+from hmmskill.vq import LBG, RANGE_LIMIT, _centroids
 
 
 def model_and_sets(seed=0, M=5):
@@ -218,3 +219,164 @@ def test_n_coefficients_names_a_bad_mode():
 def test_encoder_not_fitted_is_a_runtime_error():
     with pytest.raises(RuntimeError, match=r"SymbolEncoder is not fitted: call fit"):
         SymbolEncoder().transform_many([np.zeros((20, 1))])
+
+
+# ---------------------------------------------------------------- sampling
+def test_sample_follows_a_deterministic_chain_to_its_last_state():
+    model = DiscreteHMM(4, 4, "bakis", max_jump=1).initialize()
+    model.transmat_ = np.eye(4, k=1) + np.diag([0, 0, 0, 1.0])  # 0 -> 1 -> 2 -> 3 -> 3
+    model.emissionprob_ = [np.eye(4)]  # state i emits symbol i
+    symbols, states = model.sample(6, random_state=0)
+    np.testing.assert_array_equal(states, [0, 1, 2, 3, 3, 3])
+    np.testing.assert_array_equal(symbols, states)
+    one, first = model.sample(1, random_state=0)
+    assert one.shape == (1,) and first.tolist() == [0]
+    for bad in (0, 2.0, True):
+        with pytest.raises(ValueError, match="n_steps must be an int >= 1"):
+            model.sample(bad)
+
+
+def test_sample_draws_the_start_state_from_startprob_and_is_seeded():
+    model = DiscreteHMM(2, 2, "ergodic").initialize()
+    model.startprob_ = np.array([0.2, 0.8])
+    model.transmat_ = np.eye(2)
+    model.emissionprob_ = [np.eye(2)]
+    starts = np.array([model.sample(1, random_state=k)[1][0] for k in range(2000)])
+    assert abs(starts.mean() - 0.8) < 0.03
+    a, b = model.sample(50, random_state=7), model.sample(50, random_state=7)
+    np.testing.assert_array_equal(a[0], b[0])
+
+
+# ---------------------------------------------------------------- LBG
+def test_lbg_counts_its_iterations_and_stops_each_stage_by_the_rule():
+    X = np.random.default_rng(0).standard_normal((300, 2))
+    lbg = LBG(8, tol=1e-3, random_state=0).fit(X)
+    assert lbg.n_iter_ == sum(len(h) - 1 for h in lbg.lloyd_history_)
+    for h in lbg.lloyd_history_:
+        drops = -np.diff(h)
+        assert drops[-1] <= 1e-3 * h[-1] or len(h) - 1 == lbg.max_iter
+        assert np.all(drops[:-1] > 1e-3 * h[2:]) or h[-1] == 0  # no earlier stop was due
+    assert lbg.distortion_history_ == [h[-1] for h in lbg.lloyd_history_]
+
+
+def test_lbg_first_split_moves_one_copy_of_the_mean_by_split_eps_rms():
+    X = np.random.default_rng(1).standard_normal((200, 3)) * [1.0, 2.0, 3.0]
+    lbg = LBG(2, split_eps=0.5, random_state=4).fit(X)
+    mean = X.mean(axis=0)
+    rms = np.sqrt(((X - mean) ** 2).sum(axis=1).mean() / 3)
+    delta = 0.5 * rms * np.random.default_rng(4).standard_normal((1, 3))
+    codebook = np.vstack([mean, mean + delta])
+    after_split = ((X[:, None] - codebook[None]) ** 2).sum(axis=2).min(axis=1).mean()
+    assert lbg.lloyd_history_[1][0] == pytest.approx(after_split, rel=1e-12)
+
+
+def test_lbg_splits_the_most_distorted_cell_not_the_most_populated():
+    rng = np.random.default_rng(2)
+    tight = rng.normal(0.0, 0.01, size=(100, 1))
+    wide = rng.normal(10.0, 3.0, size=(6, 1))
+    codebook = LBG(3, random_state=0).fit(np.vstack([tight, wide])).codebook_[:, 0]
+    assert (codebook > 3).sum() == 2 and (np.abs(codebook) < 0.1).sum() == 1
+
+
+def test_empty_cells_are_reseeded_at_the_worst_served_vectors():
+    # Cell 1 serves 0.0 worst (error 9 about its centroid 3), then each 3.5 (0.25): a
+    # vector chosen once is not chosen again.
+    X = np.array([[-10.0], [-10.1], [0.0]] + [[3.5]] * 6)
+    codes = np.array([0, 0] + [1] * 7)
+    new = _centroids(X, codes, np.zeros((4, 1)))
+    np.testing.assert_allclose(new[:, 0], [-10.05, 3.0, 0.0, 3.5])
+    # Cell 0 (errors 9, 1, 4) gives up its worst vector; what is left of its distortion
+    # (5) is then below cell 1's (6), so the next empty cell comes from cell 1.
+    r = np.sqrt(3.0)
+    X = np.array([[5.0], [9.0], [10.0], [20 - r], [20 + r]])
+    new = _centroids(X, np.array([0, 0, 0, 1, 1]), np.zeros((4, 1)))
+    np.testing.assert_allclose(new[:, 0], [8.0, 20.0, 5.0, 20 - r])
+
+
+def test_encode_refuses_far_rows_and_names_them():
+    lbg = LBG(2, random_state=0).fit(np.array([[0.0], [1.0], [2.0]]))
+    reach = RANGE_LIMIT * np.abs(lbg.codebook_).max()
+    assert len(lbg.encode(np.array([[reach], [-reach]]))) == 2  # at the limit: fine
+    with pytest.raises(ValueError, match=r"row 1 of X has values up to 3e\+09, more than "
+                                         r"1e\+08 times the codebook's largest \(2\)"):
+        lbg.encode(np.array([[1.0], [3e9]]))
+    with pytest.raises(ValueError, match="X has a non-finite value at row 0"):
+        lbg.encode(np.array([[np.nan]]))
+    with pytest.raises(RuntimeError, match=r"LBG is not fitted: call fit\(X\) first"):
+        LBG(2).encode(np.zeros((1, 1)))
+
+
+# ---------------------------------------------------------------- spectra and normalizer
+def test_normalizer_names_where_the_overflow_is_and_does_not_warn():
+    xs = [np.ones((5, 1)) * np.arange(5)[:, None], np.arange(4.0)[:, None]]
+    for i, sample in ((0, 2), (1, 0)):
+        bad = [x.copy() for x in xs]
+        bad[i][sample, 0] = 1e300
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            with pytest.raises(ValueError, match=rf"\(trajectory {i}, sample {sample} is"):
+                Normalizer().fit(bad)
+    with pytest.raises(ValueError, match="trajectories is empty"):
+        Normalizer().fit([])
+    with pytest.raises(RuntimeError, match="Normalizer is not fitted"):
+        Normalizer().transform(np.zeros((3, 1)))
+
+
+def test_normalizer_constant_rule_is_per_dimension_and_handles_zeros():
+    rng = np.random.default_rng(0)
+    x = np.c_[rng.standard_normal(50), rng.standard_normal(50) * 1e13, np.zeros(50)]
+    normalizer = Normalizer().fit([x])
+    assert normalizer.constant_.tolist() == [False, False, True]
+    z = normalizer.transform(x)
+    assert np.isfinite(z).all() and np.all(z[:, 2] == 0)
+    for bad in (np.zeros(3), np.zeros((3, 2))):
+        with pytest.raises(ValueError, match=r"expected a \(t, 3\) trajectory"):
+            normalizer.transform(bad)
+
+
+def test_short_time_spectra_defaults_and_errors():
+    x = np.random.default_rng(0).standard_normal((64, 1))
+    assert short_time_spectra(x).shape == (7, 1, 16)  # K = 16, hop 8, two-sided amplitude
+    with pytest.raises(ValueError, match="window must be at least 2 samples, got 1"):
+        short_time_spectra(x, 1)
+    with pytest.raises(ValueError, match="hop must be at least 1 sample, got 0"):
+        short_time_spectra(x, 4, 0)
+
+
+# ---------------------------------------------------------------- encoder
+def test_encoder_edge_settings_and_messages():
+    x = [np.random.default_rng(i).standard_normal((40, 1)) for i in range(3)]
+    SymbolEncoder(window=2, hop=1, n_levels=2, random_state=0).fit(x)  # the least allowed
+    for field in ("spectrum", "fft_mode", "layout"):
+        with pytest.raises(ValueError, match=f"^{field} must be one of"):
+            SymbolEncoder(**{field: "nope"})
+    encoder = SymbolEncoder(window=8, n_levels=2, random_state=0).fit(x)
+    assert encoder.transform(np.zeros((8, 1))).shape == (1,)  # exactly one window
+    with pytest.raises(ValueError, match="trajectory 0 has 7 samples, fewer than the window"):
+        encoder.transform(np.zeros((7, 1)))
+    with pytest.raises(ValueError, match=r"must be a \(t, d\) array with d >= 1"):
+        encoder.fit([np.zeros((20, 0))])
+    with pytest.raises(TypeError, match="trajectories must be a list of .* got list_iterator"):
+        encoder.fit(iter(x))
+    with pytest.raises(ValueError, match="trajectories is an empty list"):
+        encoder.fit([])
+    with pytest.raises(TypeError, match="trajectory 0 is not a numeric array"):
+        encoder.fit([[["a", "b"]] * 20])
+
+
+def test_a_failed_refit_leaves_the_encoder_unfitted():
+    x = [np.random.default_rng(i).standard_normal((40, 1)) for i in range(3)]
+    encoder = SymbolEncoder(window=8, n_levels=2, random_state=0).fit(x)
+    with pytest.raises(ValueError, match="fewer than n_levels"):
+        encoder.set_params(n_levels=4096).fit(x)
+    with pytest.raises(RuntimeError, match="not fitted"):
+        encoder.transform(x[0])
+
+
+def test_an_overflowing_comparison_is_an_error_not_a_warning():
+    x = [np.random.default_rng(i).standard_normal((40, 1)) for i in range(3)]
+    encoder = SymbolEncoder(window=8, n_levels=2, spectrum="power", random_state=0).fit(x)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(ValueError, match="trajectory 0: its power spectra overflow"):
+            encoder.transform(x[0] * 1e200)
