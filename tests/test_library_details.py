@@ -380,3 +380,130 @@ def test_an_overflowing_comparison_is_an_error_not_a_warning():
         warnings.simplefilter("error")
         with pytest.raises(ValueError, match="trajectory 0: its power spectra overflow"):
             encoder.transform(x[0] * 1e200)
+
+
+# ---------------------------------------------------------------- fit and parameters
+def small_sets(seed=0, M=4):
+    rng = np.random.default_rng(seed)
+    return [rng.integers(0, M, int(n)) for n in rng.integers(5, 30, 5)]
+
+
+def test_fit_calls_back_with_the_iteration_and_the_model():
+    seen = []
+    model = DiscreteHMM(3, 4, random_state=0, n_iter=4, tol=None)
+    model.fit(small_sets(), callback=lambda k, m: seen.append((k, m, m.transmat_.copy())))
+    assert [k for k, _, _ in seen] == [0, 1, 2, 3] and all(m is model for _, m, _ in seen)
+    np.testing.assert_array_equal(seen[-1][2], model.transmat_)
+    assert model.monitor_.n_iter == 4 and model.monitor_.tol is None
+
+
+def test_init_true_starts_again_and_two_restarts_are_checked_and_reported(capsys):
+    seqs = small_sets()
+    fresh = DiscreteHMM(3, 4, random_state=0).fit(seqs)
+    again = DiscreteHMM(3, 4, random_state=0).fit(seqs).fit(seqs, init=True)
+    np.testing.assert_array_equal(again.transmat_, fresh.transmat_)
+    with pytest.raises(ValueError, match="n_init=2 restarts need 't' in init_params"):
+        DiscreteHMM(3, 4, n_init=2, init_params="se").fit(seqs)
+    DiscreteHMM(3, 4, random_state=0, n_init=2, n_iter=2, verbose=True).fit(seqs)
+    lines = capsys.readouterr().err.splitlines()
+    assert lines[0] == "restart 0" and lines[3] == "restart 1" and len(lines) == 6
+
+
+def test_messages_of_the_fit_contract_are_exact():
+    seqs = small_sets()
+    with pytest.raises(TypeError, match=r"^fit\(\) takes init or init_params, not both$"):
+        DiscreteHMM(3, 4).fit(seqs, init=True, init_params="ste")
+    model = DiscreteHMM(2, 3, "ergodic", floor=0.0).initialize()
+    model.emissionprob_ = [np.array([[0.5, 0.5, 0.0], [0.5, 0.5, 0.0]])]
+    with pytest.raises(ValueError, match=r"^sequence 0 has probability zero under the current "
+                                         r"model \(a symbol or transition it needs has "
+                                         r"probability 0\); use floor > 0$"):
+        model.predict_proba([np.array([2])])
+
+
+def test_hand_set_parameters_are_checked_with_exact_messages():
+    model = DiscreteHMM(2, 3, "ergodic").initialize()
+    model.startprob_ = np.array([0.7, 0.7])
+    with pytest.raises(ValueError, match=r"^startprob_ must sum to one; it sums to 1.4$"):
+        model.score(np.array([0]))
+    model.startprob_ = np.array([1.5, -0.5])
+    with pytest.raises(ValueError, match=r"^startprob_ must be finite and non-negative$"):
+        model.score(np.array([0]))
+    model.startprob_ = np.array([0.5, 0.5])
+    model.emissionprob_ = model.emissionprob_ * 2
+    with pytest.raises(ValueError, match=r"^emissionprob_ has 2 arrays; the model has 1 "
+                                         r"stream\(s\)$"):
+        model.score(np.array([0]))
+    del model.transmat_
+    with pytest.raises(RuntimeError, match=r"^transmat_ is not set: call fit\(\) \(with 't' in "
+                                           r"init_params\) or set it first$"):
+        model.score(np.array([0]))
+
+
+def test_unvisited_states_keep_their_rows_and_one_sequence_updates_the_start():
+    model = DiscreteHMM(3, 4, "bakis", random_state=0, floor=0.0).initialize()
+    before = model.transmat_.copy(), model.emissionprob_[0].copy()
+    model.fit([np.array([1]), np.array([2])], n_iter=1, init=False)  # no transition at all
+    np.testing.assert_array_equal(model.transmat_, before[0])
+    np.testing.assert_array_equal(model.emissionprob_[0][1:], before[1][1:])  # never visited
+    np.testing.assert_allclose(model.emissionprob_[0][0], [0, 0.5, 0.5, 0])
+    hmmlearn = pytest.importorskip("hmmlearn.hmm")
+    one = DiscreteHMM(3, 4, "ergodic", random_state=1, floor=0.0).initialize()
+    one.startprob_ = np.array([0.2, 0.3, 0.5])
+    one.emissionprob_ = [np.random.default_rng(2).dirichlet(np.ones(4), size=3)]
+    ref = hmmlearn.CategoricalHMM(3, n_features=4, init_params="", n_iter=1, tol=-np.inf)
+    ref.startprob_, ref.transmat_ = one.startprob_.copy(), one.transmat_.copy()
+    ref.emissionprob_ = one.emissionprob_[0].copy()
+    seq = np.array([0, 3, 1])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ref.fit(seq[:, None])
+    one.fit([seq], n_iter=1, init=False)
+    np.testing.assert_allclose(one.startprob_, ref.startprob_, atol=1e-12)
+    np.testing.assert_allclose(one.emissionprob_[0], ref.emissionprob_, atol=1e-12)
+
+
+def test_sequence_shapes_lengths_and_masks_are_named_exactly():
+    one, two = DiscreteHMM(2, 3), DiscreteHMM(2, [3, 3])
+    with pytest.raises(ValueError, match=r"must be \(T,\) or \(T, 1\)$"):
+        one.score(np.zeros((4, 2), dtype=int))
+    with pytest.raises(ValueError, match=r"must be \(T, 2\)$"):
+        two.score(np.zeros(4, dtype=int))
+    model = DiscreteHMM(2, 3, random_state=0).fit([np.array([0.0, 1.0, 2.0])])  # whole floats
+    X = np.array([0, 1, 2, 1])
+    assert model.fit(X, [4]).n_iter_ >= 1  # one length is fine
+    with pytest.raises(ValueError, match="lengths must be a non-empty list of ints >= 1"):
+        model.fit(X, [[4]])
+    masked = np.ma.masked_array([0, 1], mask=[0, 1])
+    for call, name in ((lambda: model.fit([masked]), r"X\[0\]"),
+                       (lambda: model.score(masked), "sequences"),
+                       (lambda: model.viterbi(masked), "sequence")):
+        with pytest.raises(TypeError, match=rf"^{name} is a masked array; DiscreteHMM does not "
+                                            "model missing samples: drop them"):
+            call()
+
+
+@pytest.mark.parametrize("backend", ["numpy", "numba", "numba_parallel"])
+def test_each_backend_runs_its_own_kernels(monkeypatch, backend):
+    from hmmskill import _kernels, _kernels_numba
+
+    calls = []
+
+    def spy(module, name):
+        real = getattr(module, name)
+
+        def wrapped(*args, **kwargs):
+            calls.append((module.__name__.rsplit(".", 1)[-1], name, kwargs.get("parallel")))
+            return real(*args, **kwargs)
+
+        monkeypatch.setattr(module, name, wrapped)
+
+    for module in (_kernels, _kernels_numba):
+        for name in ("forward_loglik", "posteriors"):
+            spy(module, name)
+    seqs = small_sets()
+    model = DiscreteHMM(3, 4, random_state=0, n_iter=1, backend=backend).fit(seqs)
+    model.score_many(seqs)
+    kernel = "_kernels" if backend == "numpy" else "_kernels_numba"
+    parallel = None if backend == "numpy" else backend == "numba_parallel"
+    assert calls == [(kernel, "posteriors", parallel), (kernel, "forward_loglik", parallel)]
