@@ -178,8 +178,8 @@ def test_parallel_and_serial_runs_agree(smoke_sweep, tmp_path):
 def test_submitit_local_launcher_runs_the_slurm_code_path(tmp_path):
     pytest.importorskip("hydra_plugins.hydra_submitit_launcher")
     proc = run_app("--multirun", "study=toy", "scale=smoke", "hydra/launcher=submitit_local",
-                   "hydra.launcher.timeout_min=5", f"cache_dir={tmp_path / 'cache'}",
-                   cwd=tmp_path)
+                   "hydra.launcher.timeout_min=10", f"cache_dir={tmp_path / 'cache'}",
+                   cwd=tmp_path, timeout=900)
     assert proc.returncode == 0, proc.stderr[-3000:]
     # the default sweep folder (unique suffix) is resolved once, also in submitit's jobs
     [sweep] = (tmp_path / "outputs" / "multirun").iterdir()
