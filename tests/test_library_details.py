@@ -33,6 +33,9 @@ def model_and_sets(seed=0, M=5):
 # ---------------------------------------------------------------- estimator details
 def test_repr_shows_what_differs_from_the_defaults():
     assert repr(DiscreteHMM(3, 5)) == "DiscreteHMM(n_states=3, n_symbols=5)"
+    # Equal to the default but another object: still the default.
+    assert repr(DiscreteHMM(3, 5, tol=float("0.01"), floor=float("1e-4"))) == (
+        "DiscreteHMM(n_states=3, n_symbols=5)")
     assert repr(DiscreteHMM(3, [4, 5], floor=0.0, tol=None, n_iter=15)) == (
         "DiscreteHMM(n_states=3, n_symbols=[4, 5], tol=None, floor=0.0)")
 
@@ -341,6 +344,10 @@ def test_short_time_spectra_defaults_and_errors():
         short_time_spectra(x, 1)
     with pytest.raises(ValueError, match="hop must be at least 1 sample, got 0"):
         short_time_spectra(x, 4, 0)
+    with pytest.raises(ValueError, match="signal of 3 samples is shorter than the window 4"):
+        short_time_spectra(x[:3], 4)
+    with pytest.raises(ValueError, match=r"x must be a \(t, d\) array, got shape \(64,\)"):
+        short_time_spectra(x[:, 0], 4)
 
 
 # ---------------------------------------------------------------- encoder
