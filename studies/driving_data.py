@@ -63,9 +63,11 @@ from .config import EncoderConfig, HMMConfig, mirror, require, require_positive
 log = logging.getLogger(__name__)
 
 DRIVERS = ("oliver", "stan")
-#: Version of the code whose outputs the cache holds (simulation, training, model choice);
-#: bump it when any of them changes what it produces.
-CACHE_VERSION = 4
+#: The code that makes a drive, and a trained and tested model: hashed into their cache
+#: keys (hmmskill.io.cache), so an edit to any of it is never answered from the cache.
+DRIVE_CODE = ("hmmskill.worlds.driving", "numpy", "mujoco", "dm_control")
+MODEL_CODE = (*DRIVE_CODE, "hmmskill.cascade", "hmmskill._ndekf", "studies.driving_data",
+              "numba")
 
 RoadSpecConfig = mirror(RoadSpec, "study.road", __name__)
 CarSpecConfig = mirror(CarSpec, "study.car", __name__)
@@ -100,7 +102,7 @@ class DrivingSettings:
     drivers: Dict[str, DriverConfig] = field(default_factory=dict)
     cascade: Dict[str, Any] = field(default_factory=dict)
     model_candidates: int = 3
-    committee: bool = True
+    committee: bool = False
     validation_minutes: float = 10.0
     dagger_iterations: int = 0
     subsequence: int = 100
@@ -133,7 +135,7 @@ class DrivingSettings:
         return int(round(minutes * 60 / self.car.build().control_timestep))
 
     def _drive_key(self) -> dict:
-        return {"version": CACHE_VERSION, "road": asdict(self.road), "car": asdict(self.car),
+        return {"road": asdict(self.road), "car": asdict(self.car),
                 "task": asdict(self.task)}
 
 
@@ -170,7 +172,7 @@ def _cached_drive(settings: DrivingSettings, ctx: RunContext, kind: str, key: di
         return result.to_arrays()
 
     return DriveLog.from_arrays(ctx.cache.get_or_make("driving_drive", {**key, "kind": kind},
-                                                      make))
+                                                      make, code=DRIVE_CODE))
 
 
 def source_drive(settings: DrivingSettings, name: str, ctx: RunContext) -> DriveLog:
@@ -303,7 +305,7 @@ def train_model(settings: DrivingSettings, name: str, ctx: RunContext,
                 "validation": np.array([[c[1], c[5]] for c in
                                         sorted(candidates, key=lambda c: c[3])])}
 
-    arrays = ctx.cache.get_or_make("driving_model", key, make)
+    arrays = ctx.cache.get_or_make("driving_model", key, make, code=MODEL_CODE)
     return TrainedModel(DriveLog.from_arrays(arrays), reference, arrays)
 
 

@@ -123,9 +123,15 @@ def test_speed_ratio_rows_compare_each_model_with_its_driver_on_the_same_road(sm
     assert "demonstrations done" in log  # the models trained on the perturbed drives
 
 
-def test_the_committee_of_the_candidates_is_validated_as_one_more_candidate(smoke_run):
-    rows = pd.read_csv(smoke_run / "results.csv", keep_default_na=False).set_index("quantity")
-    log = (smoke_run / "study.log").read_text()
+def test_the_committee_of_the_candidates_is_validated_as_one_more_candidate(tmp_path):
+    proc = run_app("study=driving", "scale=smoke", "study.committee=true",
+                   "study.demonstrations.brake_stop_rate=3", "study.render_view=false",
+                   f"hydra.run.dir={tmp_path / 'run'}", f"cache_dir={tmp_path / 'cache'}",
+                   cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    rows = pd.read_csv(tmp_path / "run" / "results.csv",
+                       keep_default_na=False).set_index("quantity")
+    log = (tmp_path / "run" / "study.log").read_text()
     for name in ("oliver", "stan"):
         note = rows.loc[f"cascade/{name}_model/chosen_candidate", "note"]
         assert re.findall(r"(#\w+): \d+ off-road", note) == ["#1", "#2", "#committee"]

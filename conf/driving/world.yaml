@@ -24,9 +24,8 @@ task:
 demonstrations:                    # the training drive is perturbed (DART; worlds/driving/perturb.py)
   stop_rate: 1.0                   # per minute: the car is stopped at once and held by the
                                    # brake (up to 6000 N) for 2 s; the driver then pulls away
-  brake_stop_rate: 3.0             # per minute of the driver's braking, the same stop: the
-                                   # learned drivers' error, braking to a standstill before
-                                   # a curve (README, Results: 4 of 5 failing seeds fixed)
+  brake_stop_rate: 0.0             # >0: stops per minute of the driver's braking too
+                                   # (measured at 3: no better; README, Results)
 dagger_iterations: 0               # >0: DAgger, the driver labels the model's states (an
                                    # upper bound: a person cannot label; off by default)
 cascade:                           # CascadeNetwork settings (hmmskill/cascade.py)
@@ -37,8 +36,8 @@ cascade:                           # CascadeNetwork settings (hmmskill/cascade.p
                                    # models repeat their last command and drift (cascade.py)
 model_candidates: ${scale:3,2}     # networks trained per driver (seeds); the one that keeps
 validation_minutes: ${scale:10.0,0.5} # to the road best on a validation road drives the test
-committee: true                    # the candidates' mean output (a committee) is one more
-                                   # candidate on the validation road
+committee: false                   # true: the candidates' mean output is one more
+                                   # candidate (measured: no better; README, Results)
 subsequence: ${scale:100,40}       # symbols per training subsequence (the paper gives none)
 encoder:
   window: 16
