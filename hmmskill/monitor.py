@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from hmmskill.similarity import split_subsequences
+
 
 def alarm_starts(flags: np.ndarray) -> np.ndarray:
     """First window of each run of consecutive flagged windows (one alarm per run)."""
@@ -19,6 +21,16 @@ def alarm_starts(flags: np.ndarray) -> np.ndarray:
 def window_end_samples(n_windows: int, window: int, hop: int) -> np.ndarray:
     """The last sample of each window: when a live monitor first knows its symbol."""
     return np.arange(n_windows) * hop + window - 1
+
+
+def subsequence_scores(hmm, symbols: np.ndarray, length: int, hop: int, window: int):
+    """log P per symbol of consecutive ``length``-symbol pieces of one run (a score over
+    time), and the sample at the centre of each, so that it sits beside the signal."""
+    pieces = split_subsequences(symbols, length)
+    sizes = np.array([len(p) for p in pieces])
+    first = np.concatenate([[0], np.cumsum(sizes)[:-1]])  # pieces follow each other
+    centres = ((first + (sizes - 1) / 2) * hop + window / 2).round().astype(int)
+    return hmm.score_many(pieces) / sizes, centres
 
 
 def score_alarms(alarm_ends, onsets, tolerance_samples: int):

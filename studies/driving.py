@@ -23,7 +23,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from hmmskill.io.figures import similarity_heatmap
-from hmmskill.monitor import window_end_samples
+from hmmskill.monitor import subsequence_scores, window_end_samples
 from hmmskill.similarity import (
     bootstrap_similarity,
     similarity_matrix,
@@ -69,14 +69,26 @@ SCHEMA = DrivingStudy
 
 
 def blueprint() -> rrb.Blueprint:
+    """A view per drive that follows its car, the driver's view, and every signal."""
+    follow = [rrb.Spatial3DView(origin=f"world/{name}/car", contents=f"world/{name}/**",
+                                name=f"{name}: following the car") for name in SEQUENCES]
     return rrb.Blueprint(rrb.Horizontal(
-        rrb.Spatial3DView(origin="world", name="roads and cars"),
         rrb.Vertical(
-            rrb.TimeSeriesView(origin="signals", contents="$origin/*/delta",
-                               name="steering delta (rad)"),
-            rrb.TimeSeriesView(origin="signals", contents="$origin/*/pedal",
-                               name="pedal P (N)"),
-            rrb.TimeSeriesView(origin="hmm", name="HMM training"),
+            rrb.Tabs(*follow),
+            rrb.Spatial2DView(origin="driver_view", name="Figure 5: the driver's view"),
+            row_shares=[3, 1],
+        ),
+        rrb.Vertical(
+            rrb.TimeSeriesView(origin="signals/delta", name="steering delta (rad)"),
+            rrb.TimeSeriesView(origin="signals/pedal", name="pedal P (N)"),
+            rrb.TimeSeriesView(origin="signals", contents=["signals/v_eta/**",
+                                                           "signals/v_xi/**"],
+                               name="forward v_eta and lateral v_xi speed (m/s)"),
+            rrb.TimeSeriesView(origin="signals/omega", name="yaw rate omega (rad/s)"),
+            rrb.TimeSeriesView(origin="hmm/window_loglik",
+                               name="log P per symbol under each driver's HMM"),
+            rrb.TimeSeriesView(origin="hmm/symbols", name="symbols"),
+            rrb.TimeSeriesView(origin="hmm/training", name="HMM training"),
         ),
         column_shares=[3, 2],
     ))
@@ -110,7 +122,7 @@ def run(study: DrivingStudy, ctx: RunContext) -> None:
         _command_figure(number, name, drives, study.figure_seconds, ctx)
     if study.render_view:
         _driver_view(study, ctx)
-    _record(study, drives, symbols, encoder, ctx)
+    _record(study, drives, symbols, encoder, hmms, ctx)
 
 
 def _report_table2(study, table, hmms, pieces, ctx: RunContext) -> None:
@@ -229,19 +241,20 @@ def _driver_view(study: DrivingStudy, ctx: RunContext) -> None:
     ax.set_axis_off()
     ax.set_title("Figure 5: the driver's perspective preview of the road ahead")
     ctx.save_figure(fig, "fig5_driver_view.png")
-    ctx.recording.static("world/driver_view", rr.Image(image))
+    ctx.recording.static("driver_view", rr.Image(image))
 
 
-def _record(study: DrivingStudy, drives, symbols, encoder, ctx: RunContext) -> None:
+def _record(study: DrivingStudy, drives, symbols, encoder, hmms, ctx: RunContext) -> None:
+    """Each drive on its own road (a view follows its car), its signals, its symbols and
+    its score over time under each driver's HMM, all on ``step`` and ``sim_time``."""
     stride = study.record_stride
     car = study.car.build()
-    for index, (name, d) in enumerate(drives.items()):
-        # Each drive has its own road; lay them side by side so all four are visible.
-        offset = np.array([0.0, 400.0 * index, 0.0])
+    dt = car.control_timestep
+    for name, d in drives.items():
         road = Road.random(study.road.build(), ctx.seed_for(f"road/{name}"))
         median = road.polyline(ds=5.0, s_end=float(d.s.max()) + 100)
         ctx.recording.static(f"world/{name}/road", rr.LineStrips3D(
-            [np.c_[median[:, 0], median[:, 1], np.zeros(len(median))] + offset],
+            [np.c_[median[:, 0], median[:, 1], np.zeros(len(median))]],
             colors=[[90, 90, 90]]))
         ctx.recording.static(f"world/{name}/car", rr.Boxes3D(
             half_sizes=[[car.body_length / 2, car.width / 2, 0.7]],
@@ -250,12 +263,18 @@ def _record(study: DrivingStudy, drives, symbols, encoder, ctx: RunContext) -> N
         yaw = d.yaw[steps]
         quat = np.c_[np.cos(yaw / 2), np.zeros((len(steps), 2)), np.sin(yaw / 2)]
         ctx.recording.poses(f"world/{name}/car", np.c_[d.x[steps], d.y[steps],
-                                                        np.full(len(steps), 0.7)] + offset,
-                            quat, steps=steps, seconds_per_step=car.control_timestep)
+                                                        np.full(len(steps), 0.7)],
+                            quat, steps=steps, seconds_per_step=dt)
         for signal in ("delta", "pedal", "omega", "v_xi", "v_eta"):
-            ctx.recording.series(f"signals/{name}/{signal}", getattr(d, signal)[steps],
-                                 steps=steps, seconds_per_step=car.control_timestep)
+            ctx.recording.series(f"signals/{signal}/{name}", getattr(d, signal)[steps],
+                                 steps=steps, seconds_per_step=dt)
         window_steps = window_end_samples(len(symbols[name]), encoder.window,
                                           encoder.effective_hop)
         ctx.recording.series(f"hmm/symbols/{name}", symbols[name], steps=window_steps,
-                             seconds_per_step=car.control_timestep)
+                             seconds_per_step=dt)
+        for hmm_name in DRIVERS:
+            scores, centres = subsequence_scores(hmms[hmm_name], symbols[name],
+                                                 study.subsequence, encoder.effective_hop,
+                                                 encoder.window)
+            ctx.recording.series(f"hmm/window_loglik/{hmm_name}_hmm/{name}", scores,
+                                 steps=centres, seconds_per_step=dt)

@@ -16,6 +16,7 @@ import numpy as np
 import rerun.blueprint as rrb
 
 from hmmskill.io.progress import progress
+from hmmskill.monitor import subsequence_scores
 from hmmskill.similarity import (
     bootstrap_similarity,
     similarity,
@@ -148,7 +149,7 @@ def _stochastic_similarity(study: ToyStudy, ctx: RunContext) -> None:
                         note=f"95% bootstrap CI [{low:.3f}, {high:.3f}]" +
                              ("; fresh runs of the true system: the method's noise floor"
                               if name == "system_fresh" else ""))
-        window_loglik, centres = _per_window_loglik(hmm, symbols[name][0], study.subsequence,
+        window_loglik, centres = subsequence_scores(hmm, symbols[name][0], study.subsequence,
                                                     encoder.effective_hop, study.encoder.window)
         ctx.recording.series(f"hmm/window_loglik/{name}", window_loglik, steps=centres)
     ordered = sigmas["model2"] > sigmas["model3"] > sigmas["model1"]
@@ -174,16 +175,6 @@ def _stochastic_similarity(study: ToyStudy, ctx: RunContext) -> None:
                     note=f"{study.n_runs} runs x {study.run_steps} steps, window "
                          f"{study.encoder.window}")
     _sigma_figure(sigmas, symmetric, ctx)
-
-
-def _per_window_loglik(hmm, symbols: np.ndarray, length: int, hop: int, window: int):
-    """log P per symbol of consecutive subsequences of one run (a score over time), and
-    the sample at the centre of each, so that it sits beside the signal on ``step``."""
-    pieces = split_subsequences(symbols, length)
-    sizes = np.array([len(p) for p in pieces])
-    first = np.concatenate([[0], np.cumsum(sizes)[:-1]])  # pieces follow each other
-    centres = ((first + (sizes - 1) / 2) * hop + window / 2).round().astype(int)
-    return hmm.score_many(pieces) / sizes, centres
 
 
 def _sigma_figure(sigmas: dict[str, float], symmetric: dict[str, float],

@@ -11,7 +11,12 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from hmmskill.io.recording import read_row_counts
+from hmmskill.io.recording import (
+    blueprint_views,
+    entities_outside_views,
+    read_row_counts,
+    read_series,
+)
 from hmmskill.worlds.driving import DriveLog, Road, RoadSpec, drive, make_driver
 
 
@@ -54,9 +59,27 @@ def test_figures_and_recording(smoke_run):
     counts = read_row_counts(smoke_run / "recording.rrd")
     for name in ("oliver", "oliver_model", "stan", "stan_model"):
         assert counts[f"/world/{name}/car"] > 10
-        assert counts[f"/signals/{name}/delta"] == counts[f"/signals/{name}/pedal"] > 10
+        assert counts[f"/signals/delta/{name}"] == counts[f"/signals/pedal/{name}"] > 10
         assert f"/world/{name}/road" in counts
-    assert "/world/driver_view" in counts
+        for hmm in ("oliver_hmm", "stan_hmm"):  # a score over time under each driver's HMM
+            assert counts[f"/hmm/window_loglik/{hmm}/{name}"] >= 2
+    assert "/driver_view" in counts
+
+
+def test_every_logged_entity_is_in_a_view_and_each_drive_has_a_view_following_its_car(
+        smoke_run):
+    from studies import driving
+
+    path = smoke_run / "recording.rrd"
+    assert entities_outside_views(path, driving.blueprint()) == []
+    views = blueprint_views(driving.blueprint())
+    for name in ("oliver", "oliver_model", "stan", "stan_model"):
+        # the view's origin is the moving car, so the view follows it; its road is in it
+        [(kind, _, rules)] = [v for v in views if v[1] == f"world/{name}/car"]
+        assert kind == "3D" and rules == [f"world/{name}/**"]
+    window_steps, _ = read_series(path, "hmm/window_loglik/stan_hmm/stan")
+    sample_steps, _ = read_series(path, "signals/delta/stan")
+    assert sample_steps[0] <= window_steps[0] and window_steps[-1] <= sample_steps[-1] + 5
 
 
 def test_a_rerun_reuses_the_cached_drives(smoke_run, tmp_path):
