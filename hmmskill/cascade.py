@@ -63,6 +63,7 @@ import numpy as np
 from scipy import special
 
 from hmmskill._ndekf import ACTIVATION_CODES, ndekf_train
+from hmmskill.io.progress import progress
 
 __all__ = ["ACTIVATIONS", "CascadeNetwork", "CascadeUnit"]
 
@@ -315,7 +316,7 @@ class CascadeNetwork:
         self.units_: list[CascadeUnit] = []
         weights, residual = _solve_outputs(features, ys, self.ridge)
         self.history_ = [_rms(residual)]
-        for _ in range(self.n_hidden):
+        for _ in progress(range(self.n_hidden), desc="cascade network", unit="unit"):
             if self.trainer == "adam":
                 unit, h = self._best_candidate(features, residual, rng)
             else:

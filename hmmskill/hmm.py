@@ -19,16 +19,15 @@ from __future__ import annotations
 import json
 import os
 import sys
-import tempfile
 import zipfile
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
 from . import _kernels
 from ._estimator import Estimator, is_int, is_real
+from .io.atomic import atomic_path
 from .metrics import free_parameters
 from .topology import TOPOLOGIES, random_stochastic, start_mask, transition_mask
 
@@ -655,15 +654,8 @@ class DiscreteHMM(Estimator):
                   "startprob": self.startprob_, "transmat": self.transmat_}
         for r, B in enumerate(self.emissionprob_):
             arrays[f"emission_{r}"] = B
-        path = Path(path)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-        try:
-            with os.fdopen(fd, "wb") as fh:
-                np.savez(fh, **arrays)
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
+        with atomic_path(path) as tmp, open(tmp, "wb") as fh:  # mode from the umask
+            np.savez(fh, **arrays)
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> DiscreteHMM:

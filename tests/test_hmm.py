@@ -1,6 +1,7 @@
 """DiscreteHMM against brute force, hmmlearn, and its own invariants."""
 
 import itertools
+import stat
 import warnings
 
 import numpy as np
@@ -242,6 +243,10 @@ def test_save_load_round_trip(tmp_path):
     for a, b in zip(loaded.emissionprob_, model.emissionprob_):
         np.testing.assert_array_equal(a, b)
     assert list(tmp_path.iterdir()) == [path]  # no temporary file left behind
+    # the mode a plain open() gives under the user's umask, not mkstemp's private 0600
+    plain = tmp_path / "plain"
+    plain.write_bytes(b"")
+    assert stat.S_IMODE(path.stat().st_mode) == stat.S_IMODE(plain.stat().st_mode)
 
 
 def test_corrupt_foreign_and_newer_files_are_rejected(tmp_path):

@@ -65,3 +65,21 @@ def test_a_run_on_a_terminal_shows_baum_welch_and_a_log_does_not(tmp_path):
     _, stderr = logged.communicate(timeout=300)
     assert logged.returncode == 0
     assert b"Baum-Welch" not in stderr and b"\r" not in stderr
+
+
+def test_drives_and_cascade_training_show_their_progress(monkeypatch, capsys):
+    import numpy as np
+
+    from hmmskill.cascade import CascadeNetwork
+    from hmmskill.worlds.driving import Road, drive, make_driver
+
+    road = Road.from_segments([("straight", 300.0)], lane_width=6.0)
+    rng = np.random.default_rng(0)
+    X = rng.normal(size=(200, 2))
+    for setting, shown in (("1", True), ("0", False)):
+        monkeypatch.setenv("HMMSKILL_PROGRESS", setting)
+        drive(road, make_driver("stan"), 20, seed=0)
+        CascadeNetwork(n_hidden=2, candidate_epochs=5, random_state=0).fit(X, X[:, 0] ** 2)
+        err = capsys.readouterr().err
+        assert ("driving:" in err and "/20 " in err) is shown  # the bar over the 20 steps
+        assert ("cascade network:" in err and "/2 " in err) is shown  # over the 2 units

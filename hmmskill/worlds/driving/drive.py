@@ -19,6 +19,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from hmmskill.io.progress import progress
 from hmmskill.worlds.driving.car import CarSpec, TaskSpec, make_environment
 from hmmskill.worlds.driving.perturb import Perturbation, Perturber
 from hmmskill.worlds.driving.road import Road
@@ -125,7 +126,7 @@ def drive(road: Road, controller, n_steps: int, seed, car: CarSpec = CarSpec(),
     off_road = np.empty(n_steps, dtype=bool)
     n = 0
     resets_seen = 0
-    for k in range(n_steps):
+    for k in progress(range(n_steps), desc="driving", unit="step"):
         obs = timestep.observation
         cols["v_eta"][k], cols["v_xi"][k], cols["omega"][k] = obs["body_velocity"]
         cols["x"][k], cols["y"][k], cols["yaw"][k] = obs["pose"]
