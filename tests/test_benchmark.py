@@ -59,7 +59,9 @@ def test_smoke_run_times_ours_against_the_references(tmp_path):
                 rel = float(table.loc[f"{case}/loglik_rel_diff/{task}_{impl}", "reproduced"])
                 assert 0 <= rel < 1e-8, (case, impl, task, rel)
                 speedup = float(table.loc[f"{case}/{task}/speedup_{impl}", "reproduced"])
-                assert speedup > 0
+                # hmmlearn's time over ours, both as the run measured and reported them
+                assert speedup == pytest.approx(times[f"{case}/{task}/hmmlearn_s"]
+                                                / times[f"{case}/{task}/{impl}_s"], rel=1e-9)
             diff = float(table.loc[f"{case}/em_params_max_abs_diff/{impl}", "reproduced"])
             assert diff < 1e-8, (case, impl, diff)
     for quantity in ("lbg_distortion", "kmeans_distortion", "distortion_ratio"):
