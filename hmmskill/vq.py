@@ -15,9 +15,10 @@ from scipy.cluster.vq import vq
 
 from hmmskill._estimator import is_int
 
-#: How far (in multiples of the codebook's largest coordinate) `encode` accepts a vector.
-#: A vector this far out is nearest to a codeword by its direction alone, and past about
-#: 1e13 rounding makes every codeword equidistant, so `vq` would return codeword 0 for all.
+#: Beyond this many times the codebook's largest coordinate, `encode` finds a row's
+#: nearest codeword from the terms of ||x - c||^2 that depend on c, ||c||^2 - 2 x.c: far
+#: out, the sum of squared differences that `vq` computes rounds every codeword to the
+#: same distance (past about 1e13), and it would return codeword 0 for all of them.
 RANGE_LIMIT = 1e8
 
 
@@ -133,8 +134,9 @@ class LBG:
     def encode(self, X: np.ndarray) -> np.ndarray:
         """Index of the nearest codeword for each row of X, shape (n,).
 
-        A row more than `RANGE_LIMIT` times the codebook's largest coordinate is a
-        ValueError: it lies far outside the data the codebook was grown on.
+        A row more than `RANGE_LIMIT` times the codebook's largest coordinate (a model
+        that diverges, say) gets its nearest codeword from ||c||^2 - 2 x.c, which stays
+        exact where the full distance rounds (see `RANGE_LIMIT`).
         """
         if not hasattr(self, "codebook_"):
             raise RuntimeError("LBG is not fitted: call fit(X) first")
@@ -143,15 +145,20 @@ class LBG:
             raise ValueError(
                 f"X has {X.shape[1]} columns, the codebook {self.codebook_.shape[1]}"
             )
-        reach = RANGE_LIMIT * np.abs(self.codebook_).max()
-        far = np.flatnonzero(np.abs(X).max(axis=1) > reach)
-        if len(far):
-            raise ValueError(
-                f"row {far[0]} of X has values up to {np.abs(X[far[0]]).max():.3g}, more than "
-                f"{RANGE_LIMIT:g} times the codebook's largest ({reach / RANGE_LIMIT:.3g}): "
-                "far outside the data the codebook was fitted on (other units?)"
-            )
-        return nearest(X, self.codebook_)[0]
+        codebook = self.codebook_
+        far = np.abs(X).max(axis=1) > RANGE_LIMIT * np.abs(codebook).max()
+        if not far.any():
+            return nearest(X, codebook)[0]
+        codes = np.empty(len(X), dtype=np.intp)
+        codes[~far] = nearest(X[~far], codebook)[0]
+        with np.errstate(over="ignore"):
+            terms = (codebook**2).sum(axis=1) - 2 * X[far] @ codebook.T
+        if not np.isfinite(terms).all():
+            row = np.flatnonzero(far)[np.flatnonzero(~np.isfinite(terms).all(axis=1))[0]]
+            raise ValueError(f"row {row} of X (values up to {np.abs(X[row]).max():.3g}) "
+                             "overflows its distance to the codebook")
+        codes[far] = np.argmin(terms, axis=1)
+        return codes
 
 
 def _check_vectors(X, name: str) -> np.ndarray:

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from scipy.cluster.vq import vq
 
 from hmmskill import DiscreteHMM, SymbolEncoder, similarity, symmetric_similarity
 from hmmskill.metrics import iterations_to_converge, roc_auc
@@ -18,7 +19,7 @@ from hmmskill.similarity import (
     split_subsequences,
 )
 from hmmskill.spectra import Normalizer, n_coefficients, short_time_spectra
-from hmmskill.vq import LBG, RANGE_LIMIT, _centroids
+from hmmskill.vq import LBG, _centroids
 
 
 def model_and_sets(seed=0, M=5):
@@ -92,7 +93,7 @@ def test_save_writes_a_hidden_temporary_beside_the_target(tmp_path, monkeypatch)
     model.save(tmp_path / "m.npz")
     (src,) = moves
     assert Path(src).parent == tmp_path  # same filesystem, so the rename is atomic
-    assert Path(src).name.startswith(".m.npz.") and Path(src).name.endswith(".tmp")
+    assert Path(src).name.startswith(".m.npz.") and Path(src).name.endswith(".part")
 
 
 def test_a_failed_save_leaves_nothing_behind(tmp_path, monkeypatch):
@@ -296,15 +297,18 @@ def test_empty_cells_are_reseeded_at_the_worst_served_vectors():
     np.testing.assert_allclose(new[:, 0], [8.0, 20.0, 5.0, 20 - r])
 
 
-def test_encode_refuses_far_rows_and_names_them():
-    lbg = LBG(2, random_state=0).fit(np.array([[0.0], [1.0], [2.0]]))
-    reach = RANGE_LIMIT * np.abs(lbg.codebook_).max()
-    assert len(lbg.encode(np.array([[reach], [-reach]]))) == 2  # at the limit: fine
-    with pytest.raises(ValueError, match=r"row 1 of X has values up to 3e\+09, more than "
-                                         r"1e\+08 times the codebook's largest \(2\)"):
-        lbg.encode(np.array([[1.0], [3e9]]))
+def test_far_rows_get_their_nearest_codeword_where_the_full_distance_rounds():
+    lbg = LBG(2, random_state=0).fit(np.array([[0.0, 0.0], [0.0, 1.0]] * 3))
+    c0, c1 = (np.flatnonzero((lbg.codebook_ == c).all(axis=1))[0] for c in ([0, 0], [0, 1]))
+    # ||x - c0||^2 = 1e28 + 1 and ||x - c1||^2 = 1e28 round to one value: vq says c0
+    x = np.array([[1e14, 1.0]])
+    assert vq(x, lbg.codebook_)[0][0] == min(c0, c1)
+    assert lbg.encode(x)[0] == c1
+    assert lbg.encode(np.array([[1e14, -1.0], [0.0, 0.9]])).tolist() == [c0, c1]
+    with pytest.raises(ValueError, match="row 1 of X .* overflows its distance"):
+        lbg.encode(np.array([[0.0, 0.0], [1e308, 1e308]]))
     with pytest.raises(ValueError, match="X has a non-finite value at row 0"):
-        lbg.encode(np.array([[np.nan]]))
+        lbg.encode(np.array([[np.nan, 0.0]]))
     with pytest.raises(RuntimeError, match=r"LBG is not fitted: call fit\(X\) first"):
         LBG(2).encode(np.zeros((1, 1)))
 

@@ -172,14 +172,22 @@ def test_empty_sets_are_named():
 
 # ---------------------------------------------------------------- the encoder
 @pytest.mark.parametrize("spectrum", ["amplitude", "power"])
-@pytest.mark.parametrize("scale", [1e10, 1e100, 1e200])
-def test_input_far_outside_the_source_range_is_an_error_not_symbol_zero(spectrum, scale):
+def test_input_far_outside_the_source_range_gets_codewords_by_direction_not_symbol_zero(
+        spectrum):
+    # A diverging model's output: far out, each window's nearest codeword is the one its
+    # spectrum points at, the same at any scale, and not codeword 0 for all.
     source = signals()
     encoder = SymbolEncoder(window=8, n_levels=8, spectrum=spectrum, random_state=0).fit(source)
-    ok = encoder.transform_many([source[0] * 100])  # far, but comparable: encoded
-    assert len(np.unique(ok[0])) >= 1
-    with pytest.raises(ValueError, match=r"trajectory 1\b.*(far outside|overflow)"):
-        encoder.transform_many([source[0], source[1] * scale])
+    far = [encoder.transform(source[1] * scale) for scale in (1e10, 1e60)]
+    np.testing.assert_array_equal(far[0], far[1])
+    assert len(np.unique(far[0])) > 1
+
+
+def test_input_whose_spectra_overflow_is_an_error_naming_the_trajectory():
+    source = signals()
+    encoder = SymbolEncoder(window=8, n_levels=8, spectrum="power", random_state=0).fit(source)
+    with pytest.raises(ValueError, match=r"trajectory 1\b.*overflow"):
+        encoder.transform_many([source[0], source[1] * 1e200])
 
 
 def test_a_source_whose_variance_overflows_is_named():
