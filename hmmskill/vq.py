@@ -151,7 +151,7 @@ class LBG:
             return nearest(X, codebook)[0]
         codes = np.empty(len(X), dtype=np.intp)
         codes[~far] = nearest(X[~far], codebook)[0]
-        with np.errstate(over="ignore"):
+        with np.errstate(over="ignore", invalid="ignore"):  # an overflow is the error below
             terms = (codebook**2).sum(axis=1) - 2 * X[far] @ codebook.T
         if not np.isfinite(terms).all():
             row = np.flatnonzero(far)[np.flatnonzero(~np.isfinite(terms).all(axis=1))[0]]
