@@ -51,7 +51,6 @@ class Batch:
     chunks: np.ndarray  # (C, L)
     seq_chunks: np.ndarray  # (S, K)
     arrivals: np.ndarray  # (U,) flat indices of every non-initial time step
-    seq_of: np.ndarray  # (sum T,) sequence id of each flat index
 
     @property
     def n_total(self) -> int:
@@ -85,8 +84,7 @@ def make_batch(lengths: np.ndarray, chunk: int | None = None) -> Batch:
     is_start = np.zeros(int(lengths.sum()), dtype=bool)
     is_start[starts] = True
     arrivals = np.flatnonzero(~is_start)
-    seq_of = np.repeat(np.arange(lengths.size), lengths)
-    return Batch(starts, lengths, chunks, seq_chunks, arrivals, seq_of)
+    return Batch(starts, lengths, chunks, seq_chunks, arrivals)
 
 
 def emission_likelihoods(emissions: list[np.ndarray], symbols: np.ndarray) -> np.ndarray:
