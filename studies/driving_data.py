@@ -33,6 +33,7 @@ For each subject:
 
 from __future__ import annotations
 
+import functools
 import logging
 from dataclasses import asdict, dataclass, field
 from typing import Any, Dict
@@ -255,6 +256,7 @@ def train_model(settings: DrivingSettings, name: str, ctx: RunContext,
                  "%.2f of %s's", what, trial.off_road_events, ratio, name)
         return (ratio < 0.5, trial.off_road_events, abs(ratio - 1), k, net, ratio)
 
+    @functools.cache  # read from the cache once, not once per candidate
     def validation_reference() -> DriveLog:
         params_key = {"driver": asdict(params), "perturbation": asdict(perturbation)}
         return _cached_drive(settings, ctx, f"{name} on the validation road", params_key,

@@ -26,6 +26,17 @@ def run_app(*args, cwd):
                           capture_output=True, text=True, timeout=600)
 
 
+def smoke_study(tmp_path, *overrides, study="driving"):
+    """A study at smoke scale in tmp_path/run: its results table and its log."""
+    proc = run_app(f"study={study}", "scale=smoke", *overrides,
+                   f"hydra.run.dir={tmp_path / 'run'}", f"cache_dir={tmp_path / 'cache'}",
+                   cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    rows = pd.read_csv(tmp_path / "run" / "results.csv",
+                       keep_default_na=False).set_index("quantity")
+    return rows, (tmp_path / "run" / "study.log").read_text()
+
+
 @pytest.fixture(scope="module")
 def smoke_run(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("driving")
@@ -147,14 +158,8 @@ def test_speed_ratio_rows_compare_each_model_with_its_driver_on_the_same_road(sm
 
 
 def test_the_committee_of_the_candidates_is_validated_as_one_more_candidate(tmp_path):
-    proc = run_app("study=driving", "scale=smoke", "study.committee=true",
-                   "study.demonstrations.brake_stop_rate=3", "study.render_view=false",
-                   f"hydra.run.dir={tmp_path / 'run'}", f"cache_dir={tmp_path / 'cache'}",
-                   cwd=tmp_path)
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    rows = pd.read_csv(tmp_path / "run" / "results.csv",
-                       keep_default_na=False).set_index("quantity")
-    log = (tmp_path / "run" / "study.log").read_text()
+    rows, log = smoke_study(tmp_path, "study.committee=true",
+                            "study.demonstrations.brake_stop_rate=3", "study.render_view=false")
     for name in ("oliver", "stan"):
         note = rows.loc[f"cascade/{name}_model/chosen_candidate", "note"]
         assert re.findall(r"(#\w+): \d+ off-road", note) == ["#1", "#2", "#committee"]
@@ -165,23 +170,15 @@ def test_the_committee_of_the_candidates_is_validated_as_one_more_candidate(tmp_
 
 
 def test_dagger_adds_the_states_the_model_visits(tmp_path):
-    proc = run_app("study=driving", "scale=smoke", "study.dagger_iterations=1",
-                   "study.model_candidates=1", "study.render_view=false",
-                   f"hydra.run.dir={tmp_path / 'run'}", f"cache_dir={tmp_path / 'cache'}",
-                   cwd=tmp_path)
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    log = (tmp_path / "run" / "study.log").read_text()
+    _, log = smoke_study(tmp_path, "study.dagger_iterations=1", "study.model_candidates=1",
+                         "study.render_view=false")
     counts = [int(n) for n in re.findall(r"DAgger iteration 1: (\d+) samples",
                                                        log)]
     assert len(counts) == 2 and all(n > 2000 for n in counts)  # train_samples at smoke
 
 
 def test_model_selection_correlates_every_measure_with_fidelity(tmp_path):
-    proc = run_app("study=model_selection", "scale=smoke", f"hydra.run.dir={tmp_path / 'run'}",
-                   f"cache_dir={tmp_path / 'cache'}", cwd=tmp_path)
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    rows = pd.read_csv(tmp_path / "run" / "results.csv",
-                       keep_default_na=False).set_index("quantity")
+    rows, _ = smoke_study(tmp_path, study="model_selection")
     labels = {q.split("/")[1] + "/" + q.split("/")[2] for q in rows.index
               if q.startswith("candidate/")}
     assert len(labels) == 8  # 2 drivers x 2 previous-state sizes x 2 unit counts
