@@ -23,15 +23,28 @@ from hmmskill._estimator import is_int
 RANGE_LIMIT = 1e8
 
 
+#: Distances per block in `nearest` (rows x codewords): 1 MB, so a block stays in cache.
+BLOCK_DISTANCES = 131_072
+
+
 def nearest(X: np.ndarray, codebook: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Index of the nearest codeword for each row of X, and the squared distance.
 
-    scipy.cluster.vq.vq rather than cKDTree: measured at 256 codewords x 16 dims x
-    35,000 vectors, vq takes 47 ms and a single-threaded cKDTree build + query 64 ms
-    (a KD-tree gains little in 16 dimensions). Ties go to the lowest index.
+    scipy.cluster.vq.vq on blocks of rows: for 5 or more dimensions vq computes
+    ||x||^2 + ||c||^2 - 2 x.c with one GEMM into an (n, k) array and then scans it;
+    past a few MB that array leaves the cache, and blocks of `BLOCK_DISTANCES`
+    distances halve vq's time at 256 codewords x 35,000 rows (47 -> 20 ms). Each
+    distance is one dot product of d terms, whatever the block, so the result is vq's
+    on the whole of X (the tests check it). Ties go to the lowest index. vq rather
+    than cKDTree: a KD-tree gains little in 16 dimensions (64 ms for a single-threaded
+    build + query at that size).
     """
-    codes, dist = vq(X, codebook, check_finite=False)
-    return codes.astype(np.intp), dist**2
+    rows = max(1, BLOCK_DISTANCES // len(codebook))
+    blocks = [vq(X[start:start + rows], codebook, check_finite=False)
+              for start in range(0, max(len(X), 1), rows)]  # one block if X is empty
+    codes = np.concatenate([c for c, _ in blocks]).astype(np.intp)
+    dist = np.concatenate([d for _, d in blocks])
+    return codes, dist**2
 
 
 def stage_sizes(n_levels: int) -> list[int]:
@@ -55,9 +68,17 @@ class LBG:
     vector gets farther from its nearest codeword, so the distortion never rises
     from one stage to the next. Each stage then runs Lloyd iterations (assign with
     `nearest`, move each codeword to its cell's centroid) until the relative drop
-    (D_prev - D) / D is at most `tol`, or `max_iter` iterations. A cell left empty
-    is re-seeded at the vector farthest from its centroid in the cell with the
-    largest total distortion; a stage does not end while a cell is empty.
+    (D_prev - D) / D is at most `tol` (`final_tol` in the last stage, when set), or
+    `max_iter` iterations. A cell left empty is re-seeded at the vector farthest from
+    its centroid in the cell with the largest total distortion; a stage does not end
+    while a cell is empty.
+
+    `final_tol` (default None: `tol`) is the last stage's tolerance alone: a tighter
+    one refines the finished codebook and leaves the earlier stages as they are.
+    Measured at 256 levels on 35,000 16-dim spectra (3 seeds), 1e-4 lowers the
+    distortion from 1.013-1.027 to 1.006-1.009 times KMeans(n_init=1)'s, at 1.2-1.5
+    times the iterations; Lloyd run to its fixed point still ends 0.4-0.8% above
+    KMeans (a local optimum of the splitting, not of the stopping rule).
 
     Fewer distinct vectors than `n_levels` cannot give `n_levels` non-empty cells:
     `fit` raises ValueError before any work.
@@ -75,6 +96,7 @@ class LBG:
     max_iter: int = 100
     split_eps: float = 1e-2
     random_state: int | np.random.Generator | None = None
+    final_tol: float | None = None
 
     def __post_init__(self) -> None:
         if not is_int(self.n_levels) or self.n_levels < 1:
@@ -83,6 +105,8 @@ class LBG:
             raise ValueError(f"tol must be >= 0, got {self.tol!r}")
         if not is_int(self.max_iter) or self.max_iter < 1:
             raise ValueError(f"max_iter must be a positive integer, got {self.max_iter!r}")
+        if self.final_tol is not None and not self.final_tol >= 0:
+            raise ValueError(f"final_tol must be >= 0 or None, got {self.final_tol!r}")
         if not self.split_eps > 0:
             raise ValueError(f"split_eps must be > 0, got {self.split_eps!r}")
 
@@ -101,11 +125,13 @@ class LBG:
         self.distortion_history_, self.lloyd_history_ = [], []
         self.n_iter_ = 0
         codes, sq = nearest(X, self.codebook_)
-        for size in self.stage_sizes_:
+        final_tol = self.tol if self.final_tol is None else self.final_tol
+        for stage, size in enumerate(self.stage_sizes_):
             if size > len(self.codebook_):
                 self.codebook_ = _split(X, self.codebook_, codes, sq, size, self.split_eps, rng)
                 codes, sq = nearest(X, self.codebook_)
-            codes, sq, history = self._lloyd(X, codes, sq)
+            last = stage == len(self.stage_sizes_) - 1
+            codes, sq, history = self._lloyd(X, codes, sq, final_tol if last else self.tol)
             self.lloyd_history_.append(np.array(history))
             self.distortion_history_.append(history[-1])
         self.distortion_ = self.distortion_history_[-1]
@@ -118,7 +144,7 @@ class LBG:
             )
         return self
 
-    def _lloyd(self, X, codes, sq):
+    def _lloyd(self, X, codes, sq, tol):
         """Lloyd iterations from the assignment (codes, sq) of the current codebook."""
         history = [float(sq.mean())]
         for _ in range(self.max_iter):
@@ -128,7 +154,7 @@ class LBG:
             self.n_iter_ += 1
             full = np.bincount(codes, minlength=len(self.codebook_)).all()
             previous, current = history[-2], history[-1]
-            if full and (current == 0 or previous - current <= self.tol * current):
+            if full and (current == 0 or previous - current <= tol * current):
                 break
         return codes, sq, history
 
