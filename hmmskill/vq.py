@@ -215,7 +215,7 @@ def _split(X, codebook, codes, sq, size, split_eps, rng):
 
 def _centroids(X, codes, codebook):
     """Centroid of each cell; an empty cell is re-seeded inside the most distorted one."""
-    n_cells, d = codebook.shape
+    n_cells = len(codebook)
     count = np.bincount(codes, minlength=n_cells)
     # One sparse (cells x vectors) product: each cell's sum in the order of the rows, as
     # d bincounts would add them (the same numbers), in a third of their time.
