@@ -8,10 +8,12 @@ agreement of the log-likelihoods and of the trained parameters. Each case also g
 nanoseconds per symbol and state and the share of the machine's limit, measured in the
 same run (``machine.multiply_add_ns``). Scoring of one sequence of 1e5, 1e6 and 1e7
 symbols shows whether time grows linearly and memory not beyond the input. An R-stream
-HMM (seven in paper 001's joint space) against R one-stream HMMs. LBG against
-scikit-learn's ``KMeans`` on one thread each, on vectors with structure (short-time
-spectra of a switching AR process). The simulators add their own timings through
-``SIMULATOR_BENCHMARKS``.
+HMM (seven in paper 001's joint space) against R one-stream HMMs. LBG, with its default
+settings and with the last stage's tolerance ``lbg_final_tol``, against scikit-learn's
+``KMeans`` on one thread each, on vectors with structure (short-time spectra of a
+switching AR process). The simulators add their own timings through
+``SIMULATOR_BENCHMARKS``. ``parts`` picks which of the three groups run (``[lbg]``: the
+LBG comparison alone).
 
 Every time is the best of ``repeats`` calls, or of as many as add up to 0.2 s for short
 ones, after one warm-up call (numba's compile or cache load excluded), in CPU time for
@@ -52,6 +54,8 @@ INSTALL_HINT = "pip install hmmlearn scikit-learn (or pip install -e '.[test]')"
 #: threads bring, or cost on a busy machine.
 OURS = ("numba", "numba_parallel", "numpy")
 REFERENCES = ("hmmlearn", "kmeans")
+#: The groups of timings, in the order they run: ``study.parts`` picks from these.
+PARTS = ("hmm", "lbg", "simulators")
 
 
 @dataclass
@@ -76,6 +80,8 @@ class BenchmarkStudy:
     lbg_dims: int = 16
     lbg_levels: int = 256
     lbg_repeats: int = 3
+    lbg_final_tol: float = 1e-4
+    parts: list[str] = field(default_factory=lambda: list(PARTS))
 
     def __post_init__(self):
         require_positive("study", self, "n_states", "n_symbols", "n_sequences",
@@ -92,6 +98,9 @@ class BenchmarkStudy:
                 ">= 2 (the spectra's window length)")
         require(self.lbg_levels <= self.lbg_vectors, "study.lbg_levels", self.lbg_levels,
                 f"<= lbg_vectors ({self.lbg_vectors})")
+        require(self.lbg_final_tol >= 0, "study.lbg_final_tol", self.lbg_final_tol, ">= 0")
+        require(len(self.parts) > 0 and set(self.parts) <= set(PARTS), "study.parts",
+                self.parts, f"a non-empty list from {PARTS}")
 
 
 SCHEMA = BenchmarkStudy
@@ -152,8 +161,10 @@ def run(study: BenchmarkStudy, ctx: RunContext) -> None:
     ctx.results.add("load_average_1min", os.getloadavg()[0],
                     note=f"at the start, on {os.cpu_count()} cores: other processes slow "
                          "the wall-clock timings (numba_parallel, the simulators) most")
-    timings = _hmm_benchmarks(study, ctx) + _lbg_benchmark(study, ctx)
-    for bench in SIMULATOR_BENCHMARKS:
+    timings = _hmm_benchmarks(study, ctx) if "hmm" in study.parts else []
+    if "lbg" in study.parts:
+        timings += _lbg_benchmark(study, ctx)
+    for bench in SIMULATOR_BENCHMARKS if "simulators" in study.parts else ():
         timings += bench(study, ctx)
     ctx.results.add("load_average_1min_end", os.getloadavg()[0], note="at the end")
     for t in timings:
@@ -520,19 +531,29 @@ def structured_vectors(n: int, dims: int, rng: np.random.Generator) -> np.ndarra
 
 
 def _lbg_benchmark(study: BenchmarkStudy, ctx: RunContext) -> list[Timing]:
+    """LBG with its defaults and with ``lbg_final_tol``, each against one KMeans fit."""
     with_sklearn = _reference("sklearn", ctx)
     X = structured_vectors(study.lbg_vectors, study.lbg_dims, ctx.rng("bench/lbg_data"))
     task = f"lbg/{study.lbg_levels}_levels"
     note = (f"{study.lbg_vectors} vectors of {study.lbg_dims} dims (spectra of a switching "
             f"AR(2) process); best of {study.lbg_repeats} fits, CPU time, one thread each")
     seed = ctx.seed_for("bench/lbg")
-    lbg_s, lbg = best_seconds(lambda: LBG(study.lbg_levels, random_state=seed).fit(X),
-                                study.lbg_repeats, warmup=False)
-    lbg_d = float(nearest(X, lbg.codebook_)[1].mean())
-    ctx.results.add(f"{task}/lbg_distortion", lbg_d, note="mean squared distance to the "
-                    "nearest codeword")
-    log.info("benchmark LBG: %.3f s, distortion %.5g", lbg_s, lbg_d)
-    timings = [Timing(task, "lbg", lbg_s, note)]
+    variants = {"lbg": ("default settings", None),
+                "lbg_final_tol": (f"final_tol={study.lbg_final_tol:g}", study.lbg_final_tol)}
+    timings, fitted = [], {}
+    for impl, (label, final_tol) in variants.items():
+        seconds, lbg = best_seconds(
+            lambda tol=final_tol: LBG(study.lbg_levels, random_state=seed,
+                                      final_tol=tol).fit(X),
+            study.lbg_repeats, warmup=False)
+        fitted[impl] = (seconds, float(nearest(X, lbg.codebook_)[1].mean()))
+        ctx.results.add(f"{task}/{impl}_distortion", fitted[impl][1],
+                        note=f"LBG, {label}: mean squared distance to the nearest codeword")
+        ctx.results.add(f"{task}/{impl}_lloyd_iterations", lbg.n_iter_,
+                        note=f"LBG, {label}: Lloyd iterations over all stages")
+        log.info("benchmark LBG (%s): %.3f s, %d iterations, distortion %.5g", label,
+                 seconds, lbg.n_iter_, fitted[impl][1])
+        timings.append(Timing(task, impl, seconds, f"LBG, {label}; {note}"))
     if not with_sklearn:
         return timings
     from sklearn.cluster import KMeans
@@ -543,12 +564,19 @@ def _lbg_benchmark(study: BenchmarkStudy, ctx: RunContext) -> list[Timing]:
     km_d = float(nearest(X, km.cluster_centers_)[1].mean())
     ctx.results.add(f"{task}/kmeans_distortion", km_d, note="mean squared distance to the "
                     "nearest centre, KMeans(n_init=1), k-means++ initialization")
-    ctx.results.add(f"{task}/distortion_ratio", lbg_d / km_d,
-                    note="LBG distortion / KMeans distortion (below 1: LBG's codebook is better)")
-    ctx.results.add(f"{task}/speedup", km_s / lbg_s,
-                    note="KMeans time / LBG time (KMeans uses every core, LBG one)")
-    log.info("benchmark KMeans: %.3f s, distortion %.5g; LBG/KMeans distortion %.3f, "
-             "time ratio %.2f", km_s, km_d, lbg_d / km_d, km_s / lbg_s)
+    ctx.results.add(f"{task}/kmeans_iterations", km.n_iter_, note="KMeans's Lloyd iterations")
+    for impl, (label, _) in variants.items():
+        prefix = "" if impl == "lbg" else "final_tol_"
+        seconds, distortion = fitted[impl]
+        ctx.results.add(f"{task}/{prefix}distortion_ratio", distortion / km_d,
+                        note=f"LBG ({label}) distortion / KMeans distortion (at most 1: "
+                             "LBG's codebook is as good or better)")
+        ctx.results.add(f"{task}/{prefix}speedup", km_s / seconds,
+                        note=f"KMeans time / LBG ({label}) time, one thread each (at "
+                             "least 1: LBG is as fast or faster)")
+        log.info("benchmark LBG (%s) against KMeans (%.3f s, distortion %.5g): distortion "
+                 "ratio %.4f, speed-up %.2f", label, km_s, km_d, distortion / km_d,
+                 km_s / seconds)
     return timings + [Timing(task, "kmeans", km_s, note)]
 
 
