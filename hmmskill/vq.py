@@ -68,17 +68,29 @@ class LBG:
     vector gets farther from its nearest codeword, so the distortion never rises
     from one stage to the next. Each stage then runs Lloyd iterations (assign with
     `nearest`, move each codeword to its cell's centroid) until the relative drop
-    (D_prev - D) / D is at most `tol` (`final_tol` in the last stage, when set), or
-    `max_iter` iterations. A cell left empty is re-seeded at the vector farthest from
-    its centroid in the cell with the largest total distortion; a stage does not end
-    while a cell is empty.
+    (D_prev - D) / D is at most `tol`, or `max_iter` iterations. A cell left empty is
+    re-seeded at the vector farthest from its centroid in the cell with the largest
+    total distortion; a stage does not end while a cell is empty.
 
-    `final_tol` (default None: `tol`) is the last stage's tolerance alone: a tighter
-    one refines the finished codebook and leaves the earlier stages as they are.
-    Measured at 256 levels on 35,000 16-dim spectra (3 seeds), 1e-4 lowers the
-    distortion from 1.013-1.027 to 1.006-1.009 times KMeans(n_init=1)'s, at 1.2-1.5
-    times the iterations; Lloyd run to its fixed point still ends 0.4-0.8% above
-    KMeans (a local optimum of the splitting, not of the stopping rule).
+    Two options refine the finished codebook; they leave every stage as it is (and
+    the defaults, None and 0, leave the codebook as the stages made it):
+
+    - `shift_rounds` moves codewords out of the stages' local optimum, as the enhanced
+      LBG of Patanè and Russo (2001) does, simplified. In a round, each cell's gain
+      (the distortion it loses when split in two by a few 2-means steps along its
+      principal axis) is paired, largest first, with the smallest cost of another
+      cell (the distortion its vectors add when they go to their second-nearest
+      codeword) while the gain is larger; each such cheap codeword moves to one half
+      of its partner's split, and Lloyd iterations to `tol` follow. A round that does
+      not lower the distortion is undone and ends the shifting.
+    - `final_tol`: a last run of Lloyd iterations, from where the stages (and shifts)
+      ended, until the relative drop is at most `final_tol`.
+
+    Measured at 256 levels on 35,000 16-dim spectra (3 seeds; the benchmark study
+    times them): the stages alone end at 1.013-1.027 times KMeans(n_init=1)'s
+    distortion; final_tol=1e-4 at 1.006-1.009, and Lloyd to its fixed point still
+    0.4-0.8% above KMeans (a local optimum of the splitting, not of the stopping rule);
+    3 shift rounds and final_tol=1e-4 at 0.998-0.999.
 
     Fewer distinct vectors than `n_levels` cannot give `n_levels` non-empty cells:
     `fit` raises ValueError before any work.
@@ -86,7 +98,11 @@ class LBG:
     Learned: `codebook_` (n_levels, d); `distortion_` (final); `distortion_history_`
     (final distortion of each stage); `lloyd_history_` (per stage, the distortion
     after each assignment, first entry = right after the split); `stage_sizes_`;
-    `counts_` (vectors per cell); `n_iter_` (Lloyd iterations in all).
+    `counts_` (vectors per cell); `n_iter_` (Lloyd iterations in all, those of an
+    undone shift round too); `shift_history_` (the distortion before shifting and
+    after each kept round; empty without shifts); `n_shifted_` (codewords moved by the
+    kept rounds); `refine_history_` (the distortion after each assignment of the
+    final_tol run, first entry = where it started; empty without final_tol).
     An int `random_state` gives the same codebook on every fit; a Generator is
     consumed, so a second fit differs.
     """
@@ -97,6 +113,7 @@ class LBG:
     split_eps: float = 1e-2
     random_state: int | np.random.Generator | None = None
     final_tol: float | None = None
+    shift_rounds: int = 0
 
     def __post_init__(self) -> None:
         if not is_int(self.n_levels) or self.n_levels < 1:
@@ -107,6 +124,8 @@ class LBG:
             raise ValueError(f"max_iter must be a positive integer, got {self.max_iter!r}")
         if self.final_tol is not None and not self.final_tol >= 0:
             raise ValueError(f"final_tol must be >= 0 or None, got {self.final_tol!r}")
+        if not is_int(self.shift_rounds) or self.shift_rounds < 0:
+            raise ValueError(f"shift_rounds must be an integer >= 0, got {self.shift_rounds!r}")
         if not self.split_eps > 0:
             raise ValueError(f"split_eps must be > 0, got {self.split_eps!r}")
 
@@ -125,16 +144,19 @@ class LBG:
         self.distortion_history_, self.lloyd_history_ = [], []
         self.n_iter_ = 0
         codes, sq = nearest(X, self.codebook_)
-        final_tol = self.tol if self.final_tol is None else self.final_tol
-        for stage, size in enumerate(self.stage_sizes_):
+        for size in self.stage_sizes_:
             if size > len(self.codebook_):
                 self.codebook_ = _split(X, self.codebook_, codes, sq, size, self.split_eps, rng)
                 codes, sq = nearest(X, self.codebook_)
-            last = stage == len(self.stage_sizes_) - 1
-            codes, sq, history = self._lloyd(X, codes, sq, final_tol if last else self.tol)
+            codes, sq, history = self._lloyd(X, codes, sq, self.tol)
             self.lloyd_history_.append(np.array(history))
             self.distortion_history_.append(history[-1])
-        self.distortion_ = self.distortion_history_[-1]
+        codes, sq = self._shift(X, codes, sq)
+        self.refine_history_ = []
+        if self.final_tol is not None:
+            codes, sq, self.refine_history_ = self._lloyd(X, codes, sq, self.final_tol,
+                                                          refine=True)
+        self.distortion_ = float(sq.mean())
         self.counts_ = np.bincount(codes, minlength=self.n_levels)
         if not self.counts_.all():
             warnings.warn(
@@ -144,12 +166,22 @@ class LBG:
             )
         return self
 
-    def _lloyd(self, X, codes, sq, tol):
-        """Lloyd iterations from the assignment (codes, sq) of the current codebook."""
+    def _lloyd(self, X, codes, sq, tol, refine=False):
+        """Lloyd iterations from the assignment (codes, sq) of the current codebook.
+
+        `refine` (the options' iterations, after the stages) assigns with the compiled
+        search among neighbouring codewords (`_vq_numba`), from the previous codes;
+        the stages always use `nearest`, so the default's codebooks never depend on it.
+        """
+        if refine:
+            from hmmskill import _vq_numba  # compiled code loads only when needed
         history = [float(sq.mean())]
         for _ in range(self.max_iter):
             self.codebook_ = _centroids(X, codes, self.codebook_)
-            codes, sq = nearest(X, self.codebook_)
+            if refine:
+                codes, sq = _vq_numba.nearest_from(X, self.codebook_, codes)
+            else:
+                codes, sq = nearest(X, self.codebook_)
             history.append(float(sq.mean()))
             self.n_iter_ += 1
             full = np.bincount(codes, minlength=len(self.codebook_)).all()
@@ -157,6 +189,28 @@ class LBG:
             if full and (current == 0 or previous - current <= tol * current):
                 break
         return codes, sq, history
+
+    def _shift(self, X, codes, sq):
+        """Up to `shift_rounds` rounds of codeword shifts, each followed by Lloyd."""
+        self.shift_history_, self.n_shifted_ = [], 0
+        if not self.shift_rounds:
+            return codes, sq
+        from hmmskill import _vq_numba
+
+        self.shift_history_.append(float(sq.mean()))
+        for _ in range(self.shift_rounds):
+            kept = self.codebook_, codes, sq
+            self.codebook_, moved = _shifted(X, self.codebook_, codes, sq)
+            if not moved:
+                break
+            codes, sq = _vq_numba.nearest_from(X, self.codebook_, codes)
+            codes, sq, history = self._lloyd(X, codes, sq, self.tol, refine=True)
+            if not history[-1] < self.shift_history_[-1]:
+                self.codebook_, codes, sq = kept
+                break
+            self.shift_history_.append(history[-1])
+            self.n_shifted_ += moved
+        return codes, sq
 
     def encode(self, X: np.ndarray) -> np.ndarray:
         """Index of the nearest codeword for each row of X, shape (n,).
@@ -211,6 +265,32 @@ def _split(X, codebook, codes, sq, size, split_eps, rng):
     rms = np.sqrt(total[cells] / np.maximum(count[cells], 1) / d)
     delta = split_eps * rms[:, None] * rng.standard_normal((len(cells), d))
     return np.vstack([codebook, codebook[cells] + delta])
+
+
+def _shifted(X, codebook, codes, sq):
+    """One round of shifts (see `LBG`): the new codebook and how many codewords moved."""
+    from hmmskill import _vq_numba
+
+    n_cells = len(codebook)
+    if n_cells < 3:  # a shift needs a cell to give up and another one to split
+        return codebook, 0
+    total = _cell_distortion(codes, sq, n_cells)
+    cost = _cell_distortion(codes, _vq_numba.second_nearest_sq(X, codebook, codes) - sq,
+                            n_cells)
+    halves, after, ok = _vq_numba.split_cells(X, codes, n_cells, 5)
+    gain = np.where(ok, total - after, -np.inf)
+    new, used, moved = codebook.copy(), np.zeros(n_cells, dtype=bool), 0
+    cheap = iter(np.argsort(cost, kind="stable"))
+    for rich in np.argsort(-gain, kind="stable"):
+        if used[rich]:
+            continue
+        poor = next((c for c in cheap if not used[c] and c != rich), None)
+        if poor is None or not gain[rich] > cost[poor]:
+            break
+        new[poor], new[rich] = halves[rich]
+        used[[poor, rich]] = True
+        moved += 1
+    return new, moved
 
 
 def _centroids(X, codes, codebook):

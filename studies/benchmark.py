@@ -9,10 +9,10 @@ nanoseconds per symbol and state and the share of the machine's limit, measured 
 same run (``machine.multiply_add_ns``). Scoring of one sequence of 1e5, 1e6 and 1e7
 symbols shows whether time grows linearly and memory not beyond the input. An R-stream
 HMM (seven in paper 001's joint space) against R one-stream HMMs. LBG, with its default
-settings and with the last stage's tolerance ``lbg_final_tol``, against scikit-learn's
-``KMeans`` on one thread each, on vectors with structure (short-time spectra of a
-switching AR process). The simulators add their own timings through
-``SIMULATOR_BENCHMARKS``. ``parts`` picks which of the three groups run (``[lbg]``: the
+settings and refined (``lbg_shift_rounds`` rounds of codeword shifts, then Lloyd to
+``lbg_final_tol``), against scikit-learn's ``KMeans`` on one thread each, on vectors
+with structure (short-time spectra of a switching AR process). The simulators add their
+own timings through ``SIMULATOR_BENCHMARKS``. ``parts`` picks which of the three groups run (``[lbg]``: the
 LBG comparison alone).
 
 Every time is the best of ``repeats`` calls, or of as many as add up to 0.2 s for short
@@ -80,6 +80,7 @@ class BenchmarkStudy:
     lbg_dims: int = 16
     lbg_levels: int = 256
     lbg_repeats: int = 3
+    lbg_shift_rounds: int = 3
     lbg_final_tol: float = 1e-4
     parts: list[str] = field(default_factory=lambda: list(PARTS))
 
@@ -99,6 +100,8 @@ class BenchmarkStudy:
         require(self.lbg_levels <= self.lbg_vectors, "study.lbg_levels", self.lbg_levels,
                 f"<= lbg_vectors ({self.lbg_vectors})")
         require(self.lbg_final_tol >= 0, "study.lbg_final_tol", self.lbg_final_tol, ">= 0")
+        require(self.lbg_shift_rounds >= 0, "study.lbg_shift_rounds", self.lbg_shift_rounds,
+                ">= 0")
         require(len(self.parts) > 0 and set(self.parts) <= set(PARTS), "study.parts",
                 self.parts, f"a non-empty list from {PARTS}")
 
@@ -531,20 +534,21 @@ def structured_vectors(n: int, dims: int, rng: np.random.Generator) -> np.ndarra
 
 
 def _lbg_benchmark(study: BenchmarkStudy, ctx: RunContext) -> list[Timing]:
-    """LBG with its defaults and with ``lbg_final_tol``, each against one KMeans fit."""
+    """LBG with its defaults and refined (shifts, final_tol), each against one KMeans fit."""
     with_sklearn = _reference("sklearn", ctx)
     X = structured_vectors(study.lbg_vectors, study.lbg_dims, ctx.rng("bench/lbg_data"))
     task = f"lbg/{study.lbg_levels}_levels"
     note = (f"{study.lbg_vectors} vectors of {study.lbg_dims} dims (spectra of a switching "
             f"AR(2) process); best of {study.lbg_repeats} fits, CPU time, one thread each")
     seed = ctx.seed_for("bench/lbg")
-    variants = {"lbg": ("default settings", None),
-                "lbg_final_tol": (f"final_tol={study.lbg_final_tol:g}", study.lbg_final_tol)}
+    refined = {"shift_rounds": study.lbg_shift_rounds, "final_tol": study.lbg_final_tol}
+    variants = {"lbg": ("default settings", {}),
+                "lbg_refined": (", ".join(f"{k}={v:g}" for k, v in refined.items()), refined)}
+    LBG(4, **refined).fit(X[:64])  # loads the refinement's compiled kernels, untimed
     timings, fitted = [], {}
-    for impl, (label, final_tol) in variants.items():
+    for impl, (label, options) in variants.items():
         seconds, lbg = best_seconds(
-            lambda tol=final_tol: LBG(study.lbg_levels, random_state=seed,
-                                      final_tol=tol).fit(X),
+            lambda kw=options: LBG(study.lbg_levels, random_state=seed, **kw).fit(X),
             study.lbg_repeats, warmup=False)
         fitted[impl] = (seconds, float(nearest(X, lbg.codebook_)[1].mean()))
         ctx.results.add(f"{task}/{impl}_distortion", fitted[impl][1],
@@ -566,7 +570,7 @@ def _lbg_benchmark(study: BenchmarkStudy, ctx: RunContext) -> list[Timing]:
                     "nearest centre, KMeans(n_init=1), k-means++ initialization")
     ctx.results.add(f"{task}/kmeans_iterations", km.n_iter_, note="KMeans's Lloyd iterations")
     for impl, (label, _) in variants.items():
-        prefix = "" if impl == "lbg" else "final_tol_"
+        prefix = "" if impl == "lbg" else "refined_"
         seconds, distortion = fitted[impl]
         ctx.results.add(f"{task}/{prefix}distortion_ratio", distortion / km_d,
                         note=f"LBG ({label}) distortion / KMeans distortion (at most 1: "

@@ -33,21 +33,21 @@ def test_the_lbg_part_alone_compares_both_variants_with_kmeans(tmp_path):
 
     # No HMM or simulator timings: only LBG's and KMeans's
     timed = table.index[table.index.str.endswith("_s")]
-    assert set(timed) == {f"lbg/16_levels/{impl}_s" for impl in ("lbg", "lbg_final_tol",
+    assert set(timed) == {f"lbg/16_levels/{impl}_s" for impl in ("lbg", "lbg_refined",
                                                                  "kmeans")}
-    for prefix, impl in (("", "lbg"), ("final_tol_", "lbg_final_tol")):
+    for prefix, impl in (("", "lbg"), ("refined_", "lbg_refined")):
         assert value(f"{prefix}distortion_ratio") == pytest.approx(
             value(f"{impl}_distortion") / value("kmeans_distortion"), rel=1e-12)
         assert value(f"{prefix}speedup") == pytest.approx(
             value("kmeans_s") / value(f"{impl}_s"), rel=1e-12)
-    # final_tol=0 runs the last stage to its end: never fewer iterations, never worse
-    assert value("lbg_final_tol_lloyd_iterations") > value("lbg_lloyd_iterations")
-    assert value("lbg_final_tol_distortion") < value("lbg_distortion")
-    assert "final_tol=0" in table.loc["lbg/16_levels/final_tol_speedup", "note"]
+    # The refinement runs on from where the stages end: more iterations, lower distortion
+    assert value("lbg_refined_lloyd_iterations") > value("lbg_lloyd_iterations")
+    assert value("lbg_refined_distortion") < value("lbg_distortion")
+    assert "shift_rounds=3, final_tol=0" in table.loc["lbg/16_levels/refined_speedup", "note"]
 
 
 @pytest.mark.parametrize("field, value", [("parts", []), ("parts", ["lbg", "gpu"]),
-                                          ("lbg_final_tol", -1.0)])
+                                          ("lbg_final_tol", -1.0), ("lbg_shift_rounds", -1)])
 def test_bad_lbg_settings_name_the_field(field, value):
     with pytest.raises(ValueError, match=f"study.{field}"):
         BenchmarkStudy(**{field: value})

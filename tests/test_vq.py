@@ -1,6 +1,7 @@
 """The vector quantizer's fast paths: blocked nearest-codeword search equals scipy's vq on
-the whole array, an LBG fit through it equals a fit through vq, and final_tol only
-refines the last stage."""
+the whole array, an LBG fit through it equals a fit through vq; the refinement's compiled
+kernels equal brute force, and the refinement (shifts, final_tol) leaves the stages as
+they are and only lowers the distortion."""
 
 import numpy as np
 import pytest
@@ -8,6 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.cluster.vq import vq
 
+from hmmskill import _vq_numba
 from hmmskill import vq as vq_module
 from hmmskill.vq import LBG, nearest
 
@@ -84,23 +86,114 @@ def test_a_fit_through_blocks_equals_a_fit_through_whole_array_vq(monkeypatch):
         np.testing.assert_array_equal(a, b)
 
 
-def test_final_tol_refines_the_last_stage_alone():
+def brute_force_sq(X, codebook):
+    return ((X[:, None, :] - codebook[None, :, :]) ** 2).sum(axis=2)
+
+
+def tie_heavy(rng, n, d, k):
+    """Rows and codewords on a small integer grid (exact ties), with repeated codewords."""
+    codebook = rng.integers(-2, 3, size=(k, d)).astype(float)
+    codebook = np.vstack([codebook, codebook[: k // 3]])
+    return rng.integers(-2, 3, size=(n, d)).astype(float), codebook
+
+
+@pytest.mark.parametrize("kind", ["clustered", "ties", "offset"])
+def test_the_neighbour_search_equals_brute_force_from_any_guess(kind):
+    rng = np.random.default_rng(len(kind))
+    if kind == "ties":
+        X, codebook = tie_heavy(rng, 800, 3, 30)
+    else:
+        X = clustered(rng, 800, 16, 12, offset=1e6 if kind == "offset" else 0.0)
+        codebook = X[rng.choice(len(X), 40, replace=False)] + rng.normal(size=(40, 16))
+    D = brute_force_sq(X, codebook)
+    want = D.argmin(axis=1)  # the lowest index among equals, as the kernel promises
+    for guess in (want, rng.integers(len(codebook), size=len(X))):
+        codes, sq = _vq_numba.nearest_from(X, codebook, guess)
+        np.testing.assert_array_equal(codes, want)
+        np.testing.assert_allclose(sq, D.min(axis=1), rtol=1e-12, atol=1e-12)
+    second = np.sort(D, axis=1)[:, 1]  # a repeated nearest codeword is its own second
+    np.testing.assert_allclose(_vq_numba.second_nearest_sq(X, codebook, want), second,
+                               rtol=1e-12, atol=1e-12)
+
+
+def test_a_cell_of_two_blobs_splits_into_them():
+    rng = np.random.default_rng(4)
+    blobs = np.vstack([rng.normal(size=(50, 3)), rng.normal(size=(70, 3)) + [20.0, 0, 0]])
+    X = np.vstack([blobs, [[5.0, 5.0, 5.0]]])
+    codes = np.r_[np.zeros(120, dtype=np.intp), 1]  # cell 1: one vector, cannot split
+    halves, after, ok = _vq_numba.split_cells(X, codes, 2, 5)
+    assert ok.tolist() == [True, False]
+    means = [blobs[:50].mean(axis=0), blobs[50:].mean(axis=0)]
+    found = sorted(halves[0].tolist())
+    np.testing.assert_allclose(found, sorted(m.tolist() for m in means), rtol=1e-12)
+    within = sum(((blobs[s] - m) ** 2).sum() for s, m in zip((slice(0, 50), slice(50, None)),
+                                                             means))
+    assert after[0] == pytest.approx(within, rel=1e-12)
+
+
+def test_the_refinement_leaves_the_stages_and_lowers_the_distortion():
     X = np.abs(clustered(np.random.default_rng(8), 4000, 16, 30))
     default = LBG(48, random_state=2).fit(X)  # 48: a last stage that splits only some cells
-    same = LBG(48, random_state=2, final_tol=default.tol).fit(X)
-    np.testing.assert_array_equal(same.codebook_, default.codebook_)
-    tight = LBG(48, random_state=2, final_tol=0.0).fit(X)
-    # The earlier stages are the default's, step for step; the last runs on from there.
-    for a, b in zip(tight.lloyd_history_[:-1], default.lloyd_history_[:-1], strict=True):
-        np.testing.assert_array_equal(a, b)
-    last, last_default = tight.lloyd_history_[-1], default.lloyd_history_[-1]
-    np.testing.assert_array_equal(last[:len(last_default)], last_default)
-    assert len(last) > len(last_default)
-    assert tight.distortion_ < default.distortion_
-    assert last[-1] >= last[-2] or len(last) == tight.max_iter + 1  # no drop left, or max_iter
+    assert default.shift_history_ == [] and default.refine_history_ == []
+    assert default.distortion_ == default.distortion_history_[-1]
+    for options in ({"final_tol": 0.0}, {"shift_rounds": 3}, {"shift_rounds": 3,
+                                                              "final_tol": 1e-5}):
+        refined = LBG(48, random_state=2, **options).fit(X)
+        assert refined.distortion_history_ == default.distortion_history_, options
+        for a, b in zip(refined.lloyd_history_, default.lloyd_history_, strict=True):
+            np.testing.assert_array_equal(a, b)
+        assert refined.distortion_ < default.distortion_, options
+        assert refined.n_iter_ > default.n_iter_
+        np.testing.assert_allclose(refined.distortion_,
+                                   nearest(X, refined.codebook_)[1].mean(), rtol=1e-9)
+        if "shift_rounds" in options:
+            shifts = np.array(refined.shift_history_)
+            assert shifts[0] == default.distortion_ and (np.diff(shifts) < 0).all()
+            assert 1 <= len(shifts) - 1 <= 3 and refined.n_shifted_ >= len(shifts) - 1
+        if "final_tol" in options:
+            history = np.array(refined.refine_history_)
+            assert history[0] == (refined.shift_history_ or [default.distortion_])[-1]
+            assert history[-1] == refined.distortion_
+            drop = history[-2] - history[-1]
+            assert drop <= options["final_tol"] * history[-1] or len(history) == 101
 
 
-@pytest.mark.parametrize("value", [-1e-3, float("nan")])
-def test_a_bad_final_tol_is_named(value):
-    with pytest.raises(ValueError, match="final_tol must be >= 0 or None"):
-        LBG(4, final_tol=value)
+def test_a_shift_moves_a_redundant_codeword_to_the_cell_that_needs_two():
+    rng = np.random.default_rng(6)
+    centre = np.array([0.0, 10.0, 0.0, 0.0])
+    P = rng.normal(size=(100, 4)) * 0.1 + centre  # one tight blob holding two codewords
+    Q1, Q2 = (rng.normal(size=(80, 4)) * 0.1 + [sign * 10.0, 0, 0, 0] for sign in (-1, 1))
+    X = np.vstack([P, Q1, Q2])
+    codebook = np.vstack([centre + [0.05, 0, 0, 0], centre - [0.05, 0, 0, 0],
+                          np.vstack([Q1, Q2]).mean(axis=0)])  # one codeword for two blobs
+    codes, sq = nearest(X, codebook)
+    new, moved = vq_module._shifted(X, codebook, codes, sq)
+    assert moved == 1
+    # One codeword stays in P (the other of the pair left), the others are Q1's and Q2's
+    assert np.sum(np.linalg.norm(new - centre, axis=1) < 1) == 1
+    for blob in (Q1, Q2):
+        assert np.linalg.norm(new - blob.mean(axis=0), axis=1).min() < 1e-9
+
+
+def test_a_shift_round_that_does_not_help_is_undone(monkeypatch):
+    X = np.abs(clustered(np.random.default_rng(8), 2000, 16, 30))
+    default = LBG(16, random_state=2).fit(X)
+    # A "shift" that throws codeword 0 far away: Lloyd cannot end below the stages' end
+    monkeypatch.setattr(vq_module, "_shifted",
+                        lambda X, codebook, codes, sq: (codebook + (np.arange(16) == 0)[:, None]
+                                                        * 1e6, 1))
+    undone = LBG(16, random_state=2, shift_rounds=2).fit(X)
+    np.testing.assert_array_equal(undone.codebook_, default.codebook_)
+    assert undone.shift_history_ == [default.distortion_] and undone.n_shifted_ == 0
+    assert undone.distortion_ == default.distortion_
+    assert undone.n_iter_ > default.n_iter_  # the undone round's iterations are counted
+
+
+@pytest.mark.parametrize("setting, value, message", [
+    ("final_tol", -1e-3, "final_tol must be >= 0 or None"),
+    ("final_tol", float("nan"), "final_tol must be >= 0 or None"),
+    ("shift_rounds", -1, "shift_rounds must be an integer >= 0"),
+    ("shift_rounds", 1.5, "shift_rounds must be an integer >= 0")])
+def test_a_bad_refinement_setting_is_named(setting, value, message):
+    with pytest.raises(ValueError, match=message):
+        LBG(4, **{setting: value})

@@ -19,7 +19,8 @@ lbg_vectors: ${scale:35000,4000}
 lbg_dims: 16                     # paper 001: 16 FFT amplitudes per window
 lbg_levels: ${scale:256,64}
 lbg_repeats: ${scale:3,1}
-lbg_final_tol: 1.0e-4            # LBG's option benchmarked beside its defaults (final_tol)
+lbg_shift_rounds: 3              # LBG refined, benchmarked beside its defaults: shift rounds
+lbg_final_tol: 1.0e-4            # ... then Lloyd to this tolerance (LBG's final_tol)
 parts: [hmm, lbg, simulators]    # which timings run; [lbg]: the LBG comparison alone
 sim_drive_minutes: ${scale:10.0,0.5}  # simulated driving timed against the clock
 sim_operations: ${scale:10,2}          # SM^2 operations timed against the clock
