@@ -33,7 +33,8 @@ class SymbolEncoder(Estimator):
     (K // 2 + 1); `layout` "joined" (one vector of d * F values per window, one
     codebook: paper 000) or "streams" (one codebook per dimension: paper 001's
     joint space); `n_levels` (>= 2) codewords per codebook and the LBG settings `tol`,
-    `max_iter`, `split_eps`; `random_state` seeds the codebooks' splits.
+    `max_iter`, `split_eps`, and its refinements `shift_rounds` and `final_tol` (off by
+    default: the papers' plain LBG); `random_state` seeds the codebooks' splits.
 
     `fit(trajectories)` learns `normalizer_` (on the source, applied unchanged to
     every trajectory transformed later), `codebooks_` (list of LBG), `n_dims_` d,
@@ -51,6 +52,8 @@ class SymbolEncoder(Estimator):
     tol: float = 1e-3
     max_iter: int = 100
     split_eps: float = 1e-2
+    shift_rounds: int = 0
+    final_tol: float | None = None
     random_state: int | np.random.Generator | None = None
 
     def __post_init__(self) -> None:
@@ -135,7 +138,8 @@ class SymbolEncoder(Estimator):
         return spectra
 
     def _lbg(self, rng) -> LBG:
-        return LBG(self.n_levels, self.tol, self.max_iter, self.split_eps, rng)
+        return LBG(self.n_levels, self.tol, self.max_iter, self.split_eps, rng,
+                   final_tol=self.final_tol, shift_rounds=self.shift_rounds)
 
     def _spectra(self, x, i: int):
         """Spectra of trajectory i, whose power or amplitude must not overflow."""

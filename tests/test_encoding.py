@@ -247,11 +247,23 @@ def test_encoder_deterministic_for_fixed_seed():
         np.testing.assert_array_equal(x, y)
 
 
+def test_encoder_passes_the_lbg_refinements_on():
+    src = signals()
+    kw = dict(window=16, n_levels=16, random_state=3)
+    plain = SymbolEncoder(**kw).fit(src).codebooks_[0]
+    refined = SymbolEncoder(**kw, shift_rounds=3, final_tol=1e-5).fit(src).codebooks_[0]
+    assert (refined.shift_rounds, refined.final_tol) == (3, 1e-5)
+    assert plain.shift_history_ == [] and plain.refine_history_ == []
+    assert len(refined.refine_history_) >= 1
+    assert refined.distortion_ <= plain.distortion_
+
+
 @pytest.mark.parametrize(
     "kwargs,field",
     [({"window": 1}, "window"), ({"hop": 0}, "hop"), ({"spectrum": "phase"}, "spectrum"),
      ({"fft_mode": "centered"}, "fft_mode"), ({"layout": "stacked"}, "layout"),
-     ({"n_levels": 0}, "n_levels"), ({"tol": -0.1}, "tol")],
+     ({"n_levels": 0}, "n_levels"), ({"tol": -0.1}, "tol"),
+     ({"shift_rounds": -1}, "shift_rounds"), ({"final_tol": -1.0}, "final_tol")],
 )
 def test_encoder_bad_settings(kwargs, field):
     with pytest.raises(ValueError, match=field):
