@@ -166,10 +166,12 @@ def _report_drives(study, drives, models, symbols, encoder, ctx: RunContext) -> 
                         note="of " + ", ".join(
                             f"{labels[k]}: {int(ev)} off-road, speed {ratio:.2f}x"
                             for k, (ev, ratio) in enumerate(validation))
-                             + f" on a {study.validation_minutes:g}-min validation road "
-                               "with the demonstrations' perturbations (moving at >= "
-                               "half the driver's speed, then fewest "
-                               "departures, then speed closest to the driver's)")
+                             + f" (mean speed) on {study.validation_roads} validation "
+                               f"road(s) of {study.validation_minutes:g} min with the "
+                               "demonstrations' perturbations (first sound on every "
+                               "road: >= 0.8 of the driver's speed, <= 2 departures per "
+                               "10 min; then fewer slow roads, fewer departures, speed "
+                               "closest to the driver's)")
         ctx.results.add(f"cascade/{name}_model/hidden_units",
                         len(arrays["activations"]),
                         paper=study.drivers[name].hidden_units,

@@ -14,14 +14,17 @@ For each subject:
 - the **demonstrations**: ``drive_minutes`` more on another road while the car is
   perturbed (``demonstrations``: motor noise, swerves, forced stops at random and while
   the driver brakes; see ``hmmskill.worlds.driving.perturb``), labelled with the
-  driver's own commands (DART); ``train_samples`` rows of it train the model;
+  driver's own commands (DART); ``train_samples`` rows of it train the model, their
+  previous command disturbed by noise of ``command_noise`` times its spread (each
+  network its own draw; ``jitter_previous_commands``);
 - the **model**: ``model_candidates`` cascade networks of the same settings and
   different seeds, and (``committee``) their mean output as one more candidate; each
-  drives a validation road under the demonstrations' perturbations (so a candidate
-  that cannot pull away after a stop shows it there), and the one that drives best
-  there (moving, then fewest lane departures, then speed closest to its driver's on
-  the same perturbed road) is kept, as the paper chose its models "so that the model
-  keeps to the road". No HMM and no sigma take part in that choice;
+  drives ``validation_roads`` roads under the demonstrations' perturbations (so a
+  candidate that cannot pull away after a stop shows it there), and the one that
+  drives best there is kept (``validation_rank``: sound on every road, at least 0.8 of
+  its driver's speed with at most 2 departures per 10 minutes; then fewer slow roads,
+  fewer departures, speed closest to its driver's), as the paper chose its models "so
+  that the model keeps to the road". No HMM and no sigma take part in that choice;
 - optionally (``dagger_iterations`` > 0; off by default) DAgger: the kept model drives,
   the synthetic driver labels the states it visits, and the model is retrained on all
   data. It needs an expert who can label any state, which a person cannot be, so it is
@@ -36,7 +39,7 @@ from __future__ import annotations
 import functools
 import logging
 from dataclasses import asdict, dataclass, field
-from typing import Any, Dict
+from typing import Any, Dict, List
 
 import numpy as np
 
@@ -54,6 +57,7 @@ from hmmskill.worlds.driving import (
     RoadSpec,
     TaskSpec,
     drive,
+    jitter_previous_commands,
     make_driver,
     model_features,
 )
@@ -64,6 +68,10 @@ from .config import EncoderConfig, HMMConfig, mirror, require, require_positive
 log = logging.getLogger(__name__)
 
 DRIVERS = ("oliver", "stan")
+#: A sound model (issue 9's goal): on a road, at least this share of its driver's mean
+#: speed, and at most this many lane departures per 10 minutes (the drivers have none).
+SOUND_SPEED_RATIO = 0.8
+SOUND_DEPARTURES = 2
 #: The code that makes a drive, and a trained and tested model: hashed into their cache
 #: keys (hmmskill.io.cache), so an edit to any of it is never answered from the cache.
 DRIVE_CODE = ("hmmskill.worlds.driving", "numpy", "mujoco", "dm_control")
@@ -105,6 +113,8 @@ class DrivingSettings:
     model_candidates: int = 3
     committee: bool = False
     validation_minutes: float = 10.0
+    validation_roads: int = 1
+    command_noise: List[float] = field(default_factory=lambda: [0.0, 0.0])
     dagger_iterations: int = 0
     subsequence: int = 100
     encoder: EncoderConfig = field(default_factory=lambda: EncoderConfig(
@@ -113,7 +123,11 @@ class DrivingSettings:
 
     def __post_init__(self):
         require_positive("study", self, "drive_minutes", "train_samples",
-                         "model_candidates", "validation_minutes", "subsequence")
+                         "model_candidates", "validation_minutes", "validation_roads",
+                         "subsequence")
+        require(len(self.command_noise) == 2 and min(self.command_noise) >= 0,
+                "study.command_noise", list(self.command_noise),
+                "a pair (delta, P) of numbers >= 0")
         require(self.dagger_iterations >= 0, "study.dagger_iterations",
                 self.dagger_iterations, ">= 0")
         require(sorted(self.drivers) == sorted(DRIVERS), "study.drivers",
@@ -220,7 +234,8 @@ def train_model(settings: DrivingSettings, name: str, ctx: RunContext,
     seeds = {purpose: ctx.seed_for(f"{purpose}/{name}") for purpose in
              ("samples", "dagger")}
     road_seed = ctx.seed_for(f"road/{name}_model")
-    validation_seed = ctx.seed_for(f"road/{name}_validation")
+    validation_seeds = [ctx.seed_for(f"road/{name}_validation" + (f"{i + 1}" if i else ""))
+                        for i in range(settings.validation_roads)]
     drive_seed = ctx.seed_for(f"drive/{name}_model")
     net_seeds = [ctx.seed_for(f"cascade/{name}/{k}") for k in range(settings.model_candidates)]
     key = {**settings._drive_key(), "driver": asdict(params), "hidden_units": hidden_units,
@@ -228,18 +243,22 @@ def train_model(settings: DrivingSettings, name: str, ctx: RunContext,
            "perturbation": asdict(settings.demonstrations), "cascade": settings.cascade,
            "train_samples": settings.train_samples, "n_steps": settings.n_steps,
            "validation_minutes": settings.validation_minutes,
+           "command_noise": list(settings.command_noise),
            "dagger_iterations": settings.dagger_iterations, "validation": "perturbed",
            "committee": settings.committee,
-           "seeds": [road_seed, validation_seed, drive_seed, *seeds.values(), *net_seeds]}
+           "seeds": [road_seed, *validation_seeds, drive_seed, *seeds.values(), *net_seeds]}
     car, task = settings.car.build(), settings.task.build()
     perturbation = settings.demonstrations.build()
-    validation_road = Road.random(settings.road.build(), validation_seed)
+    validation_roads = [Road.random(settings.road.build(), seed) for seed in validation_seeds]
     n_validation = settings.steps(settings.validation_minutes)
 
     def model_driver(net):
         return ModelDriver(net, prev_states, prev_commands)
 
     def fit(X, Y, seed):
+        if max(settings.command_noise) > 0:  # each network its own draw of the noise
+            X = jitter_previous_commands(X, prev_states, settings.command_noise,
+                                         np.random.default_rng([seed, 1]), prev_commands)
         return CascadeNetwork(n_hidden=hidden_units, random_state=seed,
                               **settings.cascade).fit(X, Y)
 
@@ -249,18 +268,23 @@ def train_model(settings: DrivingSettings, name: str, ctx: RunContext,
         return fit(X, Y, net_seeds[k])
 
     def validate(k, net, what):
-        trial = drive(validation_road, model_driver(net), n_validation, drive_seed,
-                      car=car, task=task, perturbation=perturbation)
-        ratio = trial.v_eta.mean() / validation_reference().v_eta.mean()
-        log.info("driving: %s drives the validation road: %d off-road events, speed "
-                 "%.2f of %s's", what, trial.off_road_events, ratio, name)
-        return (ratio < 0.5, trial.off_road_events, abs(ratio - 1), k, net, ratio)
+        ratios, departures = [], 0
+        for road, seed in zip(validation_roads, validation_seeds):
+            trial = drive(road, model_driver(net), n_validation, drive_seed,
+                          car=car, task=task, perturbation=perturbation)
+            ratios.append(trial.v_eta.mean() / validation_reference(seed).v_eta.mean())
+            departures += trial.off_road_events
+        log.info("driving: %s drives the validation road%s: %d off-road events, speed "
+                 "%s of %s's", what, "s" if len(ratios) > 1 else "", departures,
+                 ", ".join(f"{r:.2f}" for r in ratios), name)
+        return (*validation_rank(ratios, departures, settings.validation_minutes), k, net,
+                float(np.mean(ratios)))
 
-    @functools.cache  # read from the cache once, not once per candidate
-    def validation_reference() -> DriveLog:
+    @functools.cache  # read from the cache once per road, not once per candidate
+    def validation_reference(seed) -> DriveLog:
         params_key = {"driver": asdict(params), "perturbation": asdict(perturbation)}
         return _cached_drive(settings, ctx, f"{name} on the validation road", params_key,
-                             validation_seed, lambda: make_driver(params), n_validation,
+                             seed, lambda: make_driver(params), n_validation,
                              drive_seed, perturbation)
 
     def make():
@@ -275,15 +299,15 @@ def train_model(settings: DrivingSettings, name: str, ctx: RunContext,
                      X.shape[1], len(X))
             nets.append(fit(X, Y, seed))
             if len(net_seeds) == 1:  # nothing to choose from: no validation drive
-                candidates.append((False, 0, 0.0, k, nets[0], np.nan))
+                candidates.append((*validation_rank([1.0], 0, 1.0), k, nets[0], np.nan))
             else:
                 candidates.append(validate(k, nets[k], f"candidate {k + 1}"))
         if settings.committee and len(nets) > 1:
             candidates.append(validate(len(nets), NetworkCommittee(nets),
                                        f"the committee of the {len(nets)} networks"))
-        *_, chosen, net, _ = min(candidates, key=lambda c: c[:4])
+        *_, chosen, net, _ = min(candidates, key=lambda c: c[:5])
         for iteration in range(settings.dagger_iterations):
-            visited = drive(validation_road, model_driver(net), n_validation,
+            visited = drive(validation_roads[0], model_driver(net), n_validation,
                             seeds["dagger"] + iteration, car=car, task=task,
                             labeller=make_driver(params))
             Xd, Yd = model_features(visited, prev_states, prev_commands)
@@ -304,11 +328,25 @@ def train_model(settings: DrivingSettings, name: str, ctx: RunContext,
                 "history": np.mean([m.history_ for m in members], axis=0),
                 "n_inputs": np.array(X.shape[1]), "members": np.array(len(members)),
                 "chosen": np.array(chosen),
-                "validation": np.array([[c[1], c[5]] for c in
-                                        sorted(candidates, key=lambda c: c[3])])}
+                "validation": np.array([[c[2], c[6]] for c in
+                                        sorted(candidates, key=lambda c: c[4])])}
 
     arrays = ctx.cache.get_or_make("driving_model", key, make, code=MODEL_CODE)
     return TrainedModel(DriveLog.from_arrays(arrays), reference, arrays)
+
+
+def validation_rank(ratios, departures: int, minutes: float) -> tuple:
+    """How a candidate drove its validation roads, as a key that sorts the best first.
+
+    ``ratios``: its mean speed over its driver's on each road of ``minutes``;
+    ``departures``: its lane departures on all of them. First the candidates that are
+    sound on every road (``SOUND_SPEED_RATIO`` of the driver's speed or more, at most
+    ``SOUND_DEPARTURES`` per 10 minutes), then fewer roads driven too slowly, fewer
+    departures, and mean speed closest to the driver's.
+    """
+    slow = sum(r < SOUND_SPEED_RATIO for r in ratios)
+    sound = slow == 0 and departures * 10 / (len(ratios) * minutes) <= SOUND_DEPARTURES
+    return not sound, slow, departures, float(np.mean(np.abs(np.subtract(ratios, 1))))
 
 
 def driving_findings(table) -> dict[str, bool]:

@@ -17,6 +17,7 @@ from hmmskill.worlds.driving import (
     TaskSpec,
     drive,
     driver_preset,
+    jitter_previous_commands,
     make_driver,
     make_environment,
     model_features,
@@ -300,6 +301,39 @@ def test_model_features_rejects_bad_history(road):
         model_features(log, -1)
     with pytest.raises(ValueError, match="too short"):
         model_features(log, 10)
+
+
+@pytest.mark.parametrize("n_prev,n_cmd", [(2, 1), (0, 3)])
+def test_jitter_disturbs_only_the_previous_commands_by_their_spread(road, n_prev, n_cmd):
+    log = drive(road, make_driver("oliver"), 1500, seed=3)
+    X, _ = model_features(log, n_prev, n_cmd)
+    before = X.copy()
+    out = jitter_previous_commands(X, n_prev, 0.2, np.random.default_rng(0), n_cmd)
+    np.testing.assert_array_equal(X, before)  # a copy: the rows themselves are kept
+    first = 3 * (n_prev + 1)
+    cols = np.arange(first, first + 2 * n_cmd)
+    others = np.setdiff1d(np.arange(X.shape[1]), cols)
+    np.testing.assert_array_equal(out[:, others], X[:, others])
+    noise = out[:, cols] - X[:, cols]
+    assert np.all(noise != 0)
+    np.testing.assert_allclose(noise.std(axis=0) / X[:, cols].std(axis=0), 0.2, rtol=0.1)
+    np.testing.assert_allclose(noise.mean(axis=0) / X[:, cols].std(axis=0), 0, atol=0.03)
+    np.testing.assert_array_equal(
+        jitter_previous_commands(X, n_prev, 0.0, np.random.default_rng(0), n_cmd), X)
+    pedal_only = jitter_previous_commands(X, n_prev, (0.0, 0.2), np.random.default_rng(0),
+                                          n_cmd)
+    np.testing.assert_array_equal(pedal_only[:, cols[0::2]], X[:, cols[0::2]])  # delta
+    assert np.all(pedal_only[:, cols[1::2]] != X[:, cols[1::2]])  # P
+
+
+def test_jitter_names_its_bad_inputs(road):
+    X, _ = model_features(drive(road, make_driver("stan"), 50, seed=0), 2)
+    with pytest.raises(ValueError, match="scale"):
+        jitter_previous_commands(X, 2, -0.1, np.random.default_rng(0))
+    with pytest.raises(ValueError, match="scale"):
+        jitter_previous_commands(X, 2, (0.1, -0.1), np.random.default_rng(0))
+    with pytest.raises(ValueError, match="previous commands at columns 9..10"):
+        jitter_previous_commands(X[:, :10], 2, 0.1, np.random.default_rng(0))
 
 
 def test_cascade_model_with_ridge_drives_a_new_road_like_its_driver():

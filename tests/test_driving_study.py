@@ -133,6 +133,8 @@ def test_driver_config_files_hold_the_library_presets():
     ("study.drivers.stan.params.reaction_time=0.2",
      "Key 'reaction_time' not in 'DriverParamsConfig'"),
     ("study.cascade.n_hidden=3", "study.cascade"),
+    ("study.command_noise=[0.1]", "study.command_noise must be a pair (delta, P)"),
+    ("study.validation_roads=0", "study.validation_roads must be > 0"),
 ])
 def test_bad_driver_or_road_config_fails_before_work(tmp_path, override, message):
     proc = run_app("study=driving", "scale=smoke", override,
@@ -165,7 +167,7 @@ def test_the_committee_of_the_candidates_is_validated_as_one_more_candidate(tmp_
         assert re.findall(r"(#\w+): \d+ off-road", note) == ["#1", "#2", "#committee"]
         chosen = int(rows.loc[f"cascade/{name}_model/chosen_candidate", "reproduced"])
         assert 1 <= chosen <= 3
-        assert re.search(r"the committee of the 2 networks drives the validation road: "
+        assert re.search(r"the committee of the 2 networks drives the validation roads?: "
                          rf".* of {name}'s", log)
 
 
@@ -190,3 +192,19 @@ def test_model_selection_correlates_every_measure_with_fidelity(tmp_path):
         assert float(rows.loc[f"candidate/{label}/fidelity", "reproduced"]) >= 0
         assert 0 < float(rows.loc[f"candidate/{label}/sigma", "reproduced"])
     assert (tmp_path / "run" / "figures" / "model_selection.png").is_file()
+
+
+def test_validation_rank_puts_candidates_sound_on_every_road_first():
+    from studies.driving_data import validation_rank
+
+    rank = validation_rank
+    # Sound (>= 0.8 of the speed everywhere, <= 2 departures per 10 min) beats faster
+    # and closer to the driver's speed with more departures, and beats a stall on one road.
+    assert rank([0.85, 0.9], 1, 10) < rank([1.0, 1.0], 5, 10)
+    assert rank([0.85, 0.85], 3, 10) < rank([1.0, 0.3], 0, 10)
+    # Departures count per 10 minutes of validation driving.
+    assert rank([1.0, 1.0], 4, 10)[0] is False and rank([1.0, 1.0], 4, 5)[0] is True
+    # Among the unsound: fewer slow roads, then fewer departures, then speed.
+    assert rank([0.9, 0.9], 9, 10) < rank([0.7, 1.0], 0, 10) < rank([0.7, 0.7], 0, 10)
+    assert rank([1.0, 1.0], 5, 10) < rank([1.0, 1.0], 6, 10)
+    assert rank([0.95, 1.0], 1, 10) < rank([0.9, 0.9], 1, 10)

@@ -14,7 +14,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 from hmmskill.worlds.driving.car import (  # noqa: E402
     CarPhysics, CarSpec, DrivingTask, TaskSpec, make_environment)
 from hmmskill.worlds.driving.drive import (  # noqa: E402
-    DriveLog, ModelDriver, drive, model_features)
+    DriveLog, ModelDriver, drive, jitter_previous_commands, model_features)
 from hmmskill.worlds.driving.drivers import (  # noqa: E402
     Driver, DriverParams, driver_preset, make_driver)
 from hmmskill.worlds.driving.perturb import Perturbation, Perturber  # noqa: E402
@@ -24,5 +24,6 @@ from hmmskill.worlds.driving.road import Road, RoadSpec  # noqa: E402
 __all__ = [
     "CarPhysics", "CarSpec", "DriveLog", "Driver", "DriverParams", "DrivingTask",
     "ModelDriver", "Perturbation", "Perturber", "Road", "RoadSpec", "TaskSpec", "drive", "driver_preset",
+    "jitter_previous_commands",
     "make_driver", "make_environment", "model_features", "render_driver_view",
 ]

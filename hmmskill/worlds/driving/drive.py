@@ -190,6 +190,37 @@ def model_features(log: DriveLog, n_prev_states: int, n_prev_commands: int = 1):
     return np.concatenate(parts, axis=1), log.labels[k]
 
 
+def jitter_previous_commands(X: np.ndarray, n_prev_states: int, scale,
+                             rng: np.random.Generator, n_prev_commands: int = 1) -> np.ndarray:
+    """A copy of training rows X (`model_features`) whose previous commands carry
+    Gaussian noise of `scale` times each command column's standard deviation.
+
+    `scale` is one number for both commands or a pair (delta, P).
+
+    A model that reads its previous command learns from clean rows to copy it: a
+    bang-bang pedal equals the previous pedal in all rows but the switches, so a
+    network's small error at one step is copied at the next and grows (measured: its
+    full throttle decays and the car slows to a standstill). With the input disturbed
+    and the label still the driver's own command, the rows show the driver's command
+    returning to its level from a nearby one: noise injection on the model's input,
+    DART's idea without changing the drive.
+    """
+    _history_size(n_prev_states, n_prev_commands)
+    scale = np.broadcast_to(np.asarray(scale, dtype=float), (2,))
+    if not np.all(scale >= 0):
+        raise ValueError(f"scale must be >= 0 (one number or a pair), got {scale.tolist()!r}")
+    first = 3 * (n_prev_states + 1)
+    cols = slice(first, first + 2 * n_prev_commands)
+    out = np.array(X, dtype=float)
+    if out.ndim != 2 or out.shape[1] < cols.stop:
+        raise ValueError(f"X of shape {out.shape} has no previous commands at columns "
+                         f"{first}..{cols.stop - 1}")
+    block = out[:, cols]
+    spread = np.tile(scale, n_prev_commands) * block.std(axis=0)
+    out[:, cols] = block + spread * rng.standard_normal(block.shape)
+    return out
+
+
 class ModelDriver:
     """A controller that drives with a learned model `model.predict(X) -> (n, 2)`.
 
