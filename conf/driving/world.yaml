@@ -34,8 +34,14 @@ cascade:                           # CascadeNetwork settings (hmmskill/cascade.p
   candidate_epochs: ${scale:100,30}
   ridge: 3.0e-3                    # closed-loop regularizer: at the library's 1e-6 the
                                    # models repeat their last command and drift (cascade.py)
-model_candidates: ${scale:3,2}     # networks trained per driver (seeds); the one that keeps
-validation_minutes: ${scale:10.0,0.5} # to the road best on a validation road drives the test
+command_noise: [0.0, 0.1]          # (delta, P): the training rows' previous command plus
+                                   # noise of this times its spread, the label still the
+                                   # driver's: without it a network copies its own small
+                                   # pedal errors and slows to a stall; on the steering too
+                                   # it left the lane more (README, Results)
+model_candidates: ${scale:3,2}     # networks trained per driver (seeds); the first that is
+validation_roads: ${scale:3,2}     # sound on every validation road (>= 0.8 of the driver's
+validation_minutes: ${scale:5.0,0.5} # speed, <= 2 departures per 10 min) drives the test
 committee: false                   # true: the candidates' mean output is one more
                                    # candidate (measured: no better; README, Results)
 subsequence: ${scale:100,40}       # symbols per training subsequence (the paper gives none)
