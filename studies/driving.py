@@ -35,6 +35,8 @@ from .app import RunContext
 from .config import require_positive
 from .driving_data import (
     DRIVERS,
+    SOUND_DEPARTURES,
+    SOUND_SPEED_RATIO,
     DrivingSettings,
     TrainedModel,
     command_symbols,
@@ -42,6 +44,7 @@ from .driving_data import (
     source_drive,
     train_model,
     validating_hmm,
+    validation_rank,
 )
 
 log = logging.getLogger(__name__)
@@ -184,6 +187,13 @@ def _report_drives(study, drives, models, symbols, encoder, ctx: RunContext) -> 
                              f"{model.test.v_eta.mean():.1f} m/s, over {name}'s on the same "
                              f"road from the same start, {model.reference.v_eta.mean():.1f} "
                              "m/s; target >= 0.8")
+        sound = not validation_rank([model.speed_ratio], model.test.off_road_events,
+                                    study.drive_minutes)[0]
+        ctx.results.add(f"finding/{name}_model_sound", int(sound),
+                        note=f"on the test road: >= {SOUND_SPEED_RATIO} of {name}'s speed "
+                             f"({model.speed_ratio:.2f}) and <= {SOUND_DEPARTURES} lane "
+                             f"departures per 10 min ({model.test.off_road_events} in "
+                             f"{study.drive_minutes:g} min); the drivers have none")
     for name, d in drives.items():
         ctx.results.add(f"offroad/{name}", d.off_road_events,
                         note=f"lane departures in {len(d) / 50 / 60:.1f} min "

@@ -155,6 +155,10 @@ def test_speed_ratio_rows_compare_each_model_with_its_driver_on_the_same_road(sm
                                      re.findall(r"([\d.]+) m/s", note))
         assert 0 < ratio < 2
         assert ratio == pytest.approx(model_speed / driver_speed, abs=0.01)
+        departures = int(rows.loc[f"offroad/{name}_model", "reproduced"])
+        sound = int(rows.loc[f"finding/{name}_model_sound", "reproduced"])
+        # <= 2 departures per 10 minutes: none in the smoke scale's 1-minute drive
+        assert sound == int(ratio >= 0.8 and departures == 0)
     log = (smoke_run / "study.log").read_text()
     assert "demonstrations done" in log  # the models trained on the perturbed drives
 
