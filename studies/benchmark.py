@@ -12,8 +12,8 @@ HMM (seven in paper 001's joint space) against R one-stream HMMs. LBG, with its 
 settings and refined (``lbg_shift_rounds`` rounds of codeword shifts, then Lloyd to
 ``lbg_final_tol``), against scikit-learn's ``KMeans`` on one thread each, on vectors
 with structure (short-time spectra of a switching AR process). The simulators add their
-own timings through ``SIMULATOR_BENCHMARKS``. ``parts`` picks which of the three groups run (``[lbg]``: the
-LBG comparison alone).
+own timings through ``SIMULATOR_BENCHMARKS``. ``parts`` picks which of the three groups
+run (``[lbg]``: the LBG comparison alone).
 
 Every time is the best of ``repeats`` calls, or of as many as add up to 0.2 s for short
 ones, after one warm-up call (numba's compile or cache load excluded), in CPU time for

@@ -41,10 +41,10 @@ from .driving_data import (
     TrainedModel,
     command_symbols,
     driving_findings,
+    is_sound,
     source_drive,
     train_model,
     validating_hmm,
-    validation_rank,
 )
 
 log = logging.getLogger(__name__)
@@ -187,8 +187,8 @@ def _report_drives(study, drives, models, symbols, encoder, ctx: RunContext) -> 
                              f"{model.test.v_eta.mean():.1f} m/s, over {name}'s on the same "
                              f"road from the same start, {model.reference.v_eta.mean():.1f} "
                              "m/s; target >= 0.8")
-        sound = not validation_rank([model.speed_ratio], model.test.off_road_events,
-                                    study.drive_minutes)[0]
+        sound = is_sound([model.speed_ratio], model.test.off_road_events,
+                         study.drive_minutes)
         ctx.results.add(f"finding/{name}_model_sound", int(sound),
                         note=f"on the test road: >= {SOUND_SPEED_RATIO} of {name}'s speed "
                              f"({model.speed_ratio:.2f}) and <= {SOUND_DEPARTURES} lane "

@@ -335,18 +335,26 @@ def train_model(settings: DrivingSettings, name: str, ctx: RunContext,
     return TrainedModel(DriveLog.from_arrays(arrays), reference, arrays)
 
 
+def is_sound(ratios, departures: int, minutes: float) -> bool:
+    """Did a model drive like its driver on roads of ``minutes`` each (issue 9's goal)?
+
+    ``ratios``: its mean speed over its driver's on each road; ``departures``: its lane
+    departures on all of them. Sound: ``SOUND_SPEED_RATIO`` of the driver's speed or
+    more on every road, at most ``SOUND_DEPARTURES`` per 10 minutes of driving.
+    """
+    return (min(ratios) >= SOUND_SPEED_RATIO
+            and departures * 10 / (len(ratios) * minutes) <= SOUND_DEPARTURES)
+
+
 def validation_rank(ratios, departures: int, minutes: float) -> tuple:
     """How a candidate drove its validation roads, as a key that sorts the best first.
 
-    ``ratios``: its mean speed over its driver's on each road of ``minutes``;
-    ``departures``: its lane departures on all of them. First the candidates that are
-    sound on every road (``SOUND_SPEED_RATIO`` of the driver's speed or more, at most
-    ``SOUND_DEPARTURES`` per 10 minutes), then fewer roads driven too slowly, fewer
-    departures, and mean speed closest to the driver's.
+    First the candidates sound on every road (``is_sound``), then fewer roads driven too
+    slowly, fewer departures, and mean speed closest to the driver's.
     """
     slow = sum(r < SOUND_SPEED_RATIO for r in ratios)
-    sound = slow == 0 and departures * 10 / (len(ratios) * minutes) <= SOUND_DEPARTURES
-    return not sound, slow, departures, float(np.mean(np.abs(np.subtract(ratios, 1))))
+    return (not is_sound(ratios, departures, minutes), slow, departures,
+            float(np.mean(np.abs(np.subtract(ratios, 1)))))
 
 
 def driving_findings(table) -> dict[str, bool]:
