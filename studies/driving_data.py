@@ -13,7 +13,8 @@ For each subject:
   validating HMM (the paper's source sequence);
 - the **demonstrations**: ``drive_minutes`` more on another road while the car is
   perturbed (``demonstrations``: motor noise, swerves, forced stops at random and while
-  the driver brakes; see ``hmmskill.worlds.driving.perturb``), labelled with the
+  the driver brakes, throttle surges, speed drops; see
+  ``hmmskill.worlds.driving.perturb``), labelled with the
   driver's own commands (DART); ``train_samples`` rows of it train the model, their
   previous command disturbed by noise of ``command_noise`` times its spread (each
   network its own draw; ``jitter_previous_commands``);

@@ -449,6 +449,39 @@ def test_braking_stops_come_only_while_the_driver_brakes():
     assert Perturbation(brake_stop_rate=1.0).active and not Perturbation().active
 
 
+def test_a_throttle_surge_holds_the_pedal_then_lets_the_driver_back():
+    # A certain surge at the first step (then none: it only starts when none runs,
+    # and the rate is zero once the test swaps the spec for a quiet one).
+    perturber = Perturber(Perturbation(surge_rate=60.0 * 50, surge_time=0.5,
+                                       surge_pedal=3500.0), dt=0.02)
+    perturber.reset(np.random.default_rng(0))
+    executed = [perturber((0.01, -5000.0)) for _ in range(25)]
+    # 0.5 s = 25 steps of the surge's throttle, whatever the driver asks; the steering
+    # and the car's speed are the driver's and the road's.
+    assert all(e == (0.01, 3500.0) for e in executed)
+    assert perturber.speed_factor() == 1.0
+    perturber.spec = Perturbation()
+    assert perturber((0.0, -5000.0)) == (0.0, -5000.0)
+    # A stop overrides a surge: its brake wins.
+    both = Perturber(Perturbation(surge_rate=60.0 * 50, stop_rate=60.0 * 50), dt=0.02)
+    both.reset(np.random.default_rng(0))
+    assert both((0.0, 0.0))[1] < 0
+    assert Perturbation(surge_rate=1.0).active
+
+
+def test_surges_in_demonstrations_show_the_driver_braking_against_the_throttle(road):
+    spec = Perturbation(surge_rate=6.0, surge_time=2.0)
+    log = drive(road, make_driver("oliver"), SMOKE_STEPS, seed=4, perturbation=spec)
+    surging = log.pedal == 4000.0
+    wanted_brake = surging & (log.label_pedal < 0)
+    # Oliver's bang-bang pedal is at full throttle when he chooses it too (4000 N and
+    # his noise): the surges are the rows where he wants the brake and gets throttle.
+    assert wanted_brake.sum() > 25
+    clean = drive(road, make_driver("oliver"), SMOKE_STEPS, seed=4)
+    assert not np.any((clean.pedal == 4000.0) & (clean.label_pedal < 0))
+    assert log.v_eta.max() > clean.v_eta.max()
+
+
 def test_stops_in_demonstrations_show_the_driver_pulling_away(road):
     spec = Perturbation(stop_rate=3.0, stop_hold=2.0)
     log = drive(road, make_driver("oliver"), SMOKE_STEPS, seed=4, perturbation=spec)
@@ -477,6 +510,10 @@ def test_bad_perturbation_settings_name_the_field():
         Perturbation(stop_rate=-1.0)
     with pytest.raises(ValueError, match="Perturbation.noise_time must be > 0"):
         Perturbation(noise_time=0.0)
+    with pytest.raises(ValueError, match="Perturbation.surge_time must be > 0"):
+        Perturbation(surge_time=0.0)
+    with pytest.raises(ValueError, match="Perturbation.surge_rate must be >= 0"):
+        Perturbation(surge_rate=-2.0)
 
 
 def test_a_speed_drop_takes_most_of_the_speed_at_once_and_the_driver_recovers(road):

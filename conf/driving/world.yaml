@@ -26,6 +26,10 @@ demonstrations:                    # the training drive is perturbed (DART; worl
                                    # brake (up to 6000 N) for 2 s; the driver then pulls away
   brake_stop_rate: 0.0             # >0: stops per minute of the driver's braking too
                                    # (measured at 3: no better; README, Results)
+  surge_rate: 2.0                  # per minute: the throttle is held at 4000 N for 2 s
+                                   # whatever the driver chooses; the labels show him
+                                   # braking against it (without: Oliver's models braked
+                                   # late and left the lane; README, Results)
 dagger_iterations: 0               # >0: DAgger, the driver labels the model's states (an
                                    # upper bound: a person cannot label; off by default)
 cascade:                           # CascadeNetwork settings (hmmskill/cascade.py)

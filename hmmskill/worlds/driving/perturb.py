@@ -4,7 +4,7 @@ Behaviour cloning drifts into states no demonstration visited (compounding error
 model that has never seen a recovery cannot make one. The remedy used with people in
 simulators is to perturb the car while they drive and record their corrections (DART,
 Laskey et al. 2017): the car executes a disturbed command, the driver keeps driving on
-what the car does, and the training label is the command the driver chose. Three kinds
+what the car does, and the training label is the command the driver chose. The kinds
 of disturbance, each a setting of :class:`Perturbation` (all off by default):
 
 - motor noise (DART): slow Ornstein-Uhlenbeck noise of `steer_noise` rad and
@@ -20,6 +20,11 @@ of disturbance, each a setting of :class:`Perturbation` (all off by default):
   braking (chosen pedal < 0), the same stop: the error of a learned driver that brakes
   harder than its driver before a curve and comes to a standstill there, where the
   driver would have slowed and driven on;
+- throttle surges: at a rate of `surge_rate` per minute the executed pedal is held at
+  `surge_pedal` N for `surge_time` s (a stuck throttle) whatever the driver chooses; the
+  car runs faster than the driver wants, into the next curve as like as not, and the
+  labels show the driver braking against a throttle: the switch from throttle to brake
+  that a learned driver makes late, where a bang-bang pedal shows it once in many rows;
 - speed drops: at a rate of `drop_rate` per minute the car loses most of its speed at
   once (multiplied by a factor uniform in [0, `drop_to`]), as after a collision with a
   soft obstacle, and the driver accelerates back to speed.
@@ -58,15 +63,18 @@ class Perturbation:
     stop_brake: float = 6000.0
     stop_hold: float = 2.0
     brake_stop_rate: float = 0.0
+    surge_rate: float = 0.0
+    surge_time: float = 2.0
+    surge_pedal: float = 4000.0
     drop_rate: float = 0.0
     drop_to: float = 0.3
 
     def __post_init__(self):
         for name in ("steer_noise", "pedal_noise", "swerve_rate", "stop_rate", "stop_hold",
-                     "swerve_angle", "drop_rate", "brake_stop_rate"):
+                     "swerve_angle", "drop_rate", "brake_stop_rate", "surge_rate"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"Perturbation.{name} must be >= 0, got {getattr(self, name)!r}")
-        for name in ("noise_time", "swerve_time", "stop_brake"):
+        for name in ("noise_time", "swerve_time", "stop_brake", "surge_time", "surge_pedal"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"Perturbation.{name} must be > 0, got {getattr(self, name)!r}")
         if not 0 <= self.drop_to <= 1:
@@ -75,7 +83,8 @@ class Perturbation:
     @property
     def active(self) -> bool:
         return (self.steer_noise > 0 or self.pedal_noise > 0 or self.swerve_rate > 0
-                or self.stop_rate > 0 or self.brake_stop_rate > 0 or self.drop_rate > 0)
+                or self.stop_rate > 0 or self.brake_stop_rate > 0 or self.drop_rate > 0
+                or self.surge_rate > 0)
 
 
 class Perturber:
@@ -98,6 +107,7 @@ class Perturber:
         self._swerve_delta = 0.0
         self._stop = 0.0          # seconds of the current stop still to go
         self._stop_brake = 0.0
+        self._surge_left = 0      # steps of the current throttle surge still to go
         self._factor = 1.0        # the speed factor of this step
 
     def _event(self, rate_per_minute: float) -> bool:
@@ -118,6 +128,11 @@ class Perturber:
         if self._swerve_left > 0:
             self._swerve_left -= dt
             delta = self._swerve_delta
+        if self._surge_left <= 0 and self._event(spec.surge_rate):
+            self._surge_left = max(1, round(spec.surge_time / dt))
+        if self._surge_left > 0:
+            self._surge_left -= 1
+            pedal = spec.surge_pedal
         self._factor = 1.0
         if self._stop <= 0 and (self._event(spec.stop_rate)
                                 or (braking and self._event(spec.brake_stop_rate))):
