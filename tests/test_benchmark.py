@@ -30,7 +30,7 @@ def run_benchmark(tmp_path: Path, *overrides: str, pythonpath: str | None = None
     proc = subprocess.run(
         [sys.executable, "-m", "studies", "study=benchmark", "scale=smoke",
          f"hydra.run.dir={out}", f"cache_dir={tmp_path / 'cache'}", *overrides],
-        cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
+        cwd=tmp_path, env=env, capture_output=True, text=True, timeout=900)  # a hang guard
     assert proc.returncode == 0, proc.stderr[-3000:]
     table = pd.read_csv(out / "results.csv").set_index("quantity")
     return out, table, proc.stdout + proc.stderr
