@@ -34,9 +34,10 @@ def nearest(X: np.ndarray, codebook: np.ndarray) -> tuple[np.ndarray, np.ndarray
     ||x||^2 + ||c||^2 - 2 x.c with one GEMM into an (n, k) array and then scans it;
     past a few MB that array leaves the cache, and blocks of `BLOCK_DISTANCES`
     distances halve vq's time at 256 codewords x 35,000 rows (47 -> 20 ms). The codes
-    are vq's on the whole of X and the distances equal to rounding (the GEMM may sum a
-    dot product in another order for another block shape; the tests check both). Ties
-    go to the lowest index. vq rather
+    and distances are vq's on the whole of X to rounding: the GEMM may sum a dot
+    product in another order for another block shape, so a code may differ only
+    between codewords equally near to rounding (the tests check it). Ties go to the
+    lowest index. vq rather
     than cKDTree: a KD-tree gains little in 16 dimensions (64 ms for a single-threaded
     build + query at that size).
     """
