@@ -28,7 +28,9 @@ class SymbolEncoder(Estimator):
     """Encode (t, d) trajectories as symbol sequences (a scikit-learn estimator).
 
     Settings: `window` K and `hop` (default K // 2, 50% overlap) of the Hamming
-    windows; `spectrum` "amplitude" (paper 001) or "power" (paper 000); `fft_mode`
+    windows; `spectrum` "amplitude" (paper 001) or "power" (paper 000), or a window
+    feature that keeps the direction of motion, which both spectra lose ("signed",
+    "waveform", "relative_waveform": `hmmskill.spectra.short_time_spectra`); `fft_mode`
     "twosided" (K values per dimension, paper 001's 16 for K = 16) or "onesided"
     (K // 2 + 1); `layout` "joined" (one vector of d * F values per window, one
     codebook: paper 000) or "streams" (one codebook per dimension: paper 001's
@@ -100,6 +102,14 @@ class SymbolEncoder(Estimator):
         checked = check_trajectories(trajectories, self.window, self.n_dims_)
         spectra = [self._spectra(x, i) for i, x in enumerate(checked)]
         return [self._encode(s, i) for i, s in enumerate(spectra)]
+
+    def features(self, trajectories: list[np.ndarray]) -> list[np.ndarray]:
+        """Each trajectory's window vectors before quantization, (T, d * F): what the
+        codebooks see, for a model of windows that needs no symbols (a baseline)."""
+        self._check_fitted()
+        checked = check_trajectories(trajectories, self.window, self.n_dims_)
+        spectra = [self._spectra(x, i) for i, x in enumerate(checked)]
+        return [s.reshape(len(s), -1) for s in spectra]
 
     def fit_transform(self, trajectories: list[np.ndarray]) -> list[np.ndarray]:
         """Fit on the trajectories and return their symbols."""

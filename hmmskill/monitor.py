@@ -17,12 +17,17 @@ crosses a threshold. `MistakeMonitor` holds the choices side by side:
 Scores are standardized by their training median and MAD; the alarm statistic is the
 score itself (``alarm="window"``) or a one-sided CUSUM ``g_t = max(0, g_{t-1} + z_t -
 drift)`` (``alarm="cusum"``). The threshold comes without labels: the least that raises
-at most ``alarms_per_minute`` alarms on the training sequences.
+at most ``alarms_per_minute`` alarms on the training sequences: sequences of normal
+operation, so that every alarm counted there is a false one.
+
+`MahalanobisMonitor` is the baseline that needs no HMM: each window's distance from the
+normal windows, with the same standardization, alarm and threshold.
 """
 
 from __future__ import annotations
 
 import numpy as np
+from scipy.linalg import cho_factor, cho_solve
 
 from hmmskill.hmm import DiscreteHMM
 from hmmskill.similarity import split_subsequences
@@ -110,7 +115,9 @@ def with_durations(hmm: DiscreteHMM, sequences, max_substates: int = 8) -> Discr
         else:
             trans[last, last] = 1.0
     parent = np.repeat(np.arange(hmm.n_states), sizes)
-    expanded = DiscreteHMM(n, list(hmm.alphabet_sizes), "ergodic", backend=hmm.backend)
+    # numpy kernels: the compiled ones are generated per state count, and the count
+    # changes with every fit, so each would be compiled anew (seconds, for one use).
+    expanded = DiscreteHMM(n, list(hmm.alphabet_sizes), "ergodic", backend="numpy")
     expanded.startprob_, expanded.transmat_ = start, trans
     expanded.emissionprob_ = [np.asarray(B)[parent] for B in hmm.emissionprob_]
     expanded.parent_ = parent
@@ -247,3 +254,65 @@ class MistakeMonitor:
     def is_alarm(self, sequence) -> bool:
         """Online: is the last window of this stream (all windows so far) in alarm?"""
         return bool(self.flags(sequence)[-1])
+
+
+class MahalanobisMonitor:
+    """A one-class model of window features, the baseline beside the HMM's monitors.
+
+    The score of a window is the squared Mahalanobis distance of its feature vector
+    (`SymbolEncoder.features`: what the codebook quantizes) from the mean of the normal
+    windows, under their covariance plus ``ridge`` times its mean variance on the
+    diagonal (a shrinkage that keeps it invertible when features are collinear, as
+    overlapping windows make them). No memory of the past and no task stage: what it
+    misses and the HMM's monitors see is what the HMM adds. Standardization, alarm and
+    threshold are `MistakeMonitor`'s.
+
+    Learned by ``fit``: ``mean_``, ``cholesky_`` (of the shrunk covariance),
+    ``centre_`` / ``scale_``, ``threshold_``.
+    """
+
+    def __init__(self, alarm: str = "cusum", drift: float = 1.0,
+                 alarms_per_minute: float = 1.0, ridge: float = 1e-3):
+        if alarm not in ALARMS:
+            raise ValueError(f"alarm must be one of {ALARMS}, got {alarm!r}")
+        if not drift >= 0:
+            raise ValueError(f"drift must be >= 0, got {drift!r}")
+        if not alarms_per_minute > 0:
+            raise ValueError(f"alarms_per_minute must be > 0, got {alarms_per_minute!r}")
+        if not ridge > 0:
+            raise ValueError(f"ridge must be > 0, got {ridge!r}")
+        self.alarm, self.drift = alarm, drift
+        self.alarms_per_minute, self.ridge = alarms_per_minute, ridge
+
+    def fit(self, features, minutes: float) -> MahalanobisMonitor:
+        """Learn the normal windows' mean and covariance, the normalization and the
+        threshold from a list of (T, F) feature arrays lasting ``minutes`` in all."""
+        if not minutes > 0:
+            raise ValueError(f"minutes must be > 0, got {minutes!r}")
+        features = [np.asarray(f, dtype=float) for f in features]
+        pooled = np.concatenate(features)
+        if pooled.ndim != 2 or len(pooled) < 2:
+            raise ValueError(f"features must be (T, F) arrays with 2 or more windows in "
+                             f"all, got pooled shape {pooled.shape}")
+        self.mean_ = pooled.mean(axis=0)
+        cov = np.atleast_2d(np.cov(pooled, rowvar=False))
+        shrink = self.ridge * max(float(np.trace(cov)) / len(cov), 1e-12)
+        self.cholesky_ = cho_factor(cov + shrink * np.eye(len(cov)))
+        raw = [self._raw(f) for f in features]
+        self.centre_, self.scale_ = _robust_scale(np.concatenate(raw))
+        self.threshold_ = budget_threshold([self._statistic(r) for r in raw], minutes,
+                                           self.alarms_per_minute)
+        return self
+
+    def _raw(self, features) -> np.ndarray:
+        gap = np.asarray(features, dtype=float) - self.mean_
+        return np.einsum("tf,tf->t", gap, cho_solve(self.cholesky_, gap.T).T)
+
+    _statistic = MistakeMonitor._statistic
+
+    def statistics(self, features) -> np.ndarray:
+        """The alarm statistic of every window of one (T, F) feature array."""
+        if not hasattr(self, "threshold_"):
+            raise RuntimeError("MahalanobisMonitor is not fitted: call fit(features, "
+                               "minutes) first")
+        return self._statistic(self._raw(features))

@@ -9,7 +9,11 @@ from __future__ import annotations
 import numpy as np
 from scipy.signal import ShortTimeFFT, get_window
 
-SPECTRA = ("amplitude", "power")
+SPECTRA = ("amplitude", "power", "signed", "waveform", "relative_waveform")
+#: The window features that keep the direction of motion: a window and its negative
+#: have the same amplitude and power spectra, so those cannot tell a move up from the
+#: same move down (a planted reversal, say).
+SIGNED = ("signed", "waveform", "relative_waveform")
 FFT_MODES = ("twosided", "onesided")
 
 # Relative size under which a pooled std counts as zero: rounding alone leaves a
@@ -96,7 +100,8 @@ def short_time_spectra(
     spectrum: str = "amplitude",
     fft_mode: str = "twosided",
 ) -> np.ndarray:
-    """Short-time spectra of each dimension of a (t, d) signal: shape (T, d, F).
+    """Short-time spectra (or window features) of each dimension of a (t, d) signal:
+    shape (T, d, F).
 
     Window p covers samples [p * hop, p * hop + K) (no padding, see `n_windows`),
     is multiplied by a periodic Hamming window w of K points and Fourier
@@ -108,6 +113,13 @@ def short_time_spectra(
     since |X_f| = |X_{K-f}| (so a Euclidean codebook weights the mirrored bins
     twice); "onesided" keeps the K // 2 + 1 distinct ones.
     scipy.signal.stft would divide X by sum(w) (its "magnitude" scaling).
+
+    The features of ``SIGNED`` keep the sign of the motion, which |X| loses (x and -x
+    have one amplitude spectrum): "signed" keeps Re X and Im X of the bins that
+    `fft_mode` names (2F values: X_f itself, so x and -x differ); "waveform" the K
+    samples of the window as they are (no FFT, no Hamming window; `fft_mode` does
+    not apply); "relative_waveform" those samples less the window's first, so that
+    a window holds the shape and direction of the motion but not where it happened.
     """
     hop = window // 2 if hop is None else hop
     if window < 2:
@@ -124,6 +136,12 @@ def short_time_spectra(
     n_win = n_windows(x.shape[0], window, hop)
     if n_win == 0:
         raise ValueError(f"signal of {x.shape[0]} samples is shorter than the window {window}")
+    if spectrum in ("waveform", "relative_waveform"):
+        starts = np.arange(n_win) * hop
+        frames = x[starts[:, None] + np.arange(window)]  # (T, K, d), a gather, no copy loop
+        if spectrum == "relative_waveform":
+            frames = frames - frames[:, :1]
+        return np.ascontiguousarray(frames.transpose(0, 2, 1))
     # phase_shift=None keeps the plain FFT phase; k_offset = m_num_mid makes slice p
     # start at sample p * hop instead of being centred there.
     stft = ShortTimeFFT(
@@ -131,6 +149,8 @@ def short_time_spectra(
         fft_mode=fft_mode, scale_to=None, phase_shift=None,
     )
     z = stft.stft(x.T, p0=0, p1=n_win, k_offset=stft.m_num_mid)  # (d, F, T)
+    if spectrum == "signed":
+        return np.ascontiguousarray(np.concatenate([z.real, z.imag], axis=1).transpose(2, 0, 1))
     mag = np.abs(z)
     if spectrum == "power":
         mag = mag**2

@@ -4,6 +4,7 @@ from dataclasses import dataclass, field
 
 from .config import EncoderConfig
 from .sm2 import Sm2Study, blueprint, run  # noqa: F401  (the study's entry points)
+from .sm2.schema import SluggishConfig
 
 
 @dataclass
@@ -19,6 +20,7 @@ class Sm2Joint(Sm2Study):
     encoder: EncoderConfig = field(default_factory=lambda: EncoderConfig(
         window=16, hop=8, spectrum="amplitude", fft_mode="twosided", layout="streams",
         n_levels=256))
+    sluggish: SluggishConfig = field(default_factory=lambda: SluggishConfig(enabled=False))
 
 
 SCHEMA = Sm2Joint

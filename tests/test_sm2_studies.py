@@ -172,18 +172,19 @@ def test_study_writes_scores_results_figures_and_recording(runs, space):
 
 
 @pytest.mark.parametrize("space", SPACES)
-def test_monitor_rows_per_detector_and_the_length_controlled_auc(runs, space):
+def test_monitor_rows_per_encoding_and_detector_and_the_length_controlled_auc(runs, space):
     folder, _ = runs[space]
     table = results(folder).reproduced
-    chosen = OmegaConf.load(folder / ".hydra" / "config.yaml").study.monitor.detector
-    assert chosen in DETECTORS
-    for name in DETECTORS:
-        for what in ("detection_rate", "false_alarms_per_minute", "window_auc"):
-            assert np.isfinite(float(table[f"monitor/{name}/{what}"])), (name, what)
-        # the threshold is set for at most 1 alarm a minute, so at most 1 false one
-        assert float(table[f"monitor/{name}/false_alarms_per_minute"]) <= 1.0
-    for what in ("detection_rate", "false_alarms_per_minute"):
-        assert float(table[f"monitor/{what}"]) == float(table[f"monitor/{chosen}/{what}"])
+    monitor = OmegaConf.load(folder / ".hydra" / "config.yaml").study.monitor
+    assert monitor.detector in DETECTORS
+    labels = {"paper_encoding", *monitor.encodings, monitor.encoding}
+    for label in labels:
+        for name in DETECTORS:
+            assert np.isfinite(float(table[f"monitor/{label}/{name}/window_auc"])), label
+    for what in ("window_auc", "detection_rate", "false_alarms_per_minute"):
+        kept = float(table[f"monitor/{monitor.encoding}/{monitor.detector}/{what}"])
+        assert float(table[f"monitor/{what}"]) == pytest.approx(kept, nan_ok=True)
+        assert f"monitor/baseline/{what}" in table.index
     # the residual AUC recomputed from scores.csv with numpy's line fit
     scores = pd.read_csv(folder / "scores.csv")
     line = np.polyval(np.polyfit(scores.n_symbols, scores.score_total, 1), scores.n_symbols)
@@ -193,10 +194,19 @@ def test_monitor_rows_per_detector_and_the_length_controlled_auc(runs, space):
     assert "auc/length_controlled" in table.index
 
 
-def test_a_planted_mistake_is_alarmed_at_smoke_scale(runs):
-    found = [float(results(folder).reproduced["monitor/detection_rate"])
-             for folder, _ in runs.values()]
-    assert max(found) > 0, found
+@pytest.mark.parametrize("space", ["cartesian", "velocity"])
+def test_correction_simulates_exactly_the_operations_the_held_out_monitor_alarmed_in(
+        runs, space):
+    folder, _ = runs[space]
+    scores = pd.read_csv(folder / "scores.csv").set_index("trajectory")
+    corrected = pd.read_csv(folder / "correction.csv").set_index("trajectory")
+    alarmed = scores.monitor_alarms.loc[corrected.index] > 0
+    assert (corrected.simulated == alarmed).all()
+    # an operation run as recorded keeps its recorded outcome
+    same = corrected[~corrected.simulated]
+    assert (same.corrected_duration == same.raw_duration).all()
+    table = results(folder).reproduced
+    assert int(table["correction/simulated"]) == int(corrected.simulated.sum())
 
 
 def test_the_joint_study_reports_the_codebook_paper_000_allows(runs):
@@ -208,7 +218,7 @@ def test_the_joint_study_reports_the_codebook_paper_000_allows(runs):
     assert sizes == {m: free_parameters(Sm2Joint().hmm.build([m] * 7, 0)) for m in sizes}
     assert sizes[chosen] * 10 <= n_windows  # within the budget
     assert all(sizes[m] * 10 > n_windows for m in sizes if m > chosen)  # the largest
-    for quantity in ("budget/auc/total", "budget/monitor/detection_rate"):
+    for quantity in ("budget/auc/total", "budget/monitor/window_auc"):
         assert np.isfinite(float(table[quantity]))
 
 

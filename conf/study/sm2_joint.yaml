@@ -28,16 +28,22 @@ converge_fraction: 0.01
 online_batch: 1                  # operations per online update
 online_every: ${scale:10,2}      # rank all after every this many arrivals
 monitor:                         # the mistake monitor (hmmskill.monitor.MistakeMonitor)
-  detector: increment            # the one in monitor/detection_rate (measured: README)
+  folds: 5                       # held out: fit on 4 folds, calibrate on their smooth ops
+  encoding: relative_waveform    # the monitor's window feature (chosen on seeds 0-4)
+  encodings: [signed, waveform, relative_waveform]   # measured beside study.encoder's
+  detector: increment            # the one in monitor/detection_rate (chosen on seeds 0-4)
   compare: [increment, likelihood_ratio, state, state_duration]
-  alarm: cusum                   # one-sided CUSUM of the standardized score; or window
+  alarm: window                  # the standardized score itself; or cusum
   drift: 1.0                     # CUSUM allowance per window (standardized units)
-  alarms_per_minute: 1.0         # label-free budget: sets each threshold on training
+  alarms_per_minute: 1.0         # label-free budget on the calibration operations
   background_states: 1           # likelihood_ratio's ergodic background (1: frequencies)
   max_substates: 8               # state_duration: longest sub-state chain per state
   tolerance: 1.0                 # s after a mistake's onset an alarm may come
   curve_budgets: [0.25, 0.5, 1.0, 2.0, 4.0]   # alarms/min swept for the curves
+  baseline_ridge: 1.0e-3         # shrinkage of the Mahalanobis baseline (no HMM)
 budget:                          # paper 000: well under one HMM parameter per symbol
   enabled: true                  # also the model with the codebook the rule allows
   levels: ${scale:[16,32,64,128,256],[2,4,8,16]}   # codebook sizes swept
   symbols_per_parameter: 10.0    # least training symbols (windows) per free parameter
+sluggish:
+  enabled: false                 # the executor runs in Cartesian and velocity space only

@@ -28,15 +28,19 @@ converge_fraction: 0.01
 online_batch: 1                  # operations per online update
 online_every: ${scale:10,2}      # rank all after every this many arrivals
 monitor:                         # the mistake monitor (hmmskill.monitor.MistakeMonitor)
-  detector: increment            # the one in monitor/detection_rate (measured: README)
+  folds: 5                       # held out: fit on 4 folds, calibrate on their smooth ops
+  encoding: relative_waveform    # the monitor's window feature (chosen on seeds 0-4)
+  encodings: [signed, waveform, relative_waveform]   # measured beside study.encoder's
+  detector: increment            # the one in monitor/detection_rate (chosen on seeds 0-4)
   compare: [increment, likelihood_ratio, state, state_duration]
-  alarm: cusum                   # one-sided CUSUM of the standardized score; or window
+  alarm: window                  # the standardized score itself; or cusum
   drift: 1.0                     # CUSUM allowance per window (standardized units)
-  alarms_per_minute: 1.0         # label-free budget: sets each threshold on training
+  alarms_per_minute: 1.0         # label-free budget on the calibration operations
   background_states: 1           # likelihood_ratio's ergodic background (1: frequencies)
   max_substates: 8               # state_duration: longest sub-state chain per state
   tolerance: 1.0                 # s after a mistake's onset an alarm may come
   curve_budgets: [0.25, 0.5, 1.0, 2.0, 4.0]   # alarms/min swept for the curves
+  baseline_ridge: 1.0e-3         # shrinkage of the Mahalanobis baseline (no HMM)
 budget:                          # paper 000: well under one HMM parameter per symbol
   enabled: true                  # also the model with the codebook the rule allows
   levels: ${scale:[16,32,64,128,256],[2,4,8,16]}   # codebook sizes swept
@@ -48,3 +52,10 @@ correction:                      # the skill model between operator and arm, in 
   takeover_time: 0.05            # s, minimum-jerk ramp to the reference on an alarm
   blend_time: 0.2                # s, and back to the operator on release
   max_substitution_time: 2.0     # s; a planted mistake lasts at most about 1 s
+sluggish:                        # the pace executor: takes over from a slow operator
+  enabled: true
+  slack: 0                       # windows past the latest calibration window at a point
+  progress_tol: 0.005            # m: two points of the task this near in height are one
+  agree_samples: 80              # samples of agreement with the reference that hand back
+  agree_tol: 0.05                # agreement: within this share of the command's range
+  tracking: 2.0                  # 1/s: pull toward the reference's height while playing

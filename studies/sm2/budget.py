@@ -11,14 +11,15 @@ import numpy as np
 from hmmskill.length_control import residual_auc, stratified_auc
 from hmmskill.metrics import free_parameters, roc_auc
 
-from .detection import evaluate
+from .detection import mean_rows, measure
+from .folds import stratified_folds
 from .schema import SIGNALS, Sm2Study
 from .training import encode, train
 
 
 def parameter_budget(study: Sm2Study, operations, n_windows: int, ctx) -> None:
     """Rows `budget/...`: parameters per swept level, the chosen level, its model's AUCs
-    and chosen monitor, all on the same operations as the main rows."""
+    (on the same operations as the main rows) and its monitor (on held-out folds)."""
     cfg = study.budget
     columns = SIGNALS[study.SPACE](operations[0]).shape[1]
     streams = columns if study.encoder.layout == "streams" else 1
@@ -58,14 +59,10 @@ def parameter_budget(study: Sm2Study, operations, n_windows: int, ctx) -> None:
     ctx.results.add("budget/auc/length_controlled/residual",
                     residual_auc(total, smooth, lengths),
                     note=f"as auc/length_controlled/residual, with {chosen}-level codebooks")
-    minutes = sum(op.duration for op in operations) / 60
-    monitor = study.monitor.build(study.monitor.detector, ctx.seed_for("sm2/monitor")).fit(
-        hmm, symbols, minutes)
-    tolerance = round(study.monitor.tolerance * operations[0].sample_rate)
-    hits, _, false = evaluate([monitor.flags(s) for s in symbols], operations,
-                              encoder.window, encoder.effective_hop, tolerance)
-    ctx.results.add("budget/monitor/detection_rate", float(np.mean(hits)) if hits
-                    else float("nan"), note=f"as monitor/detection_rate ({chosen} levels)")
-    ctx.results.add("budget/monitor/false_alarms_per_minute",
-                    sum(map(sum, false.values())) / minutes,
-                    note=f"as monitor/false_alarms_per_minute ({chosen} levels)")
+    folds = stratified_folds([op.quality for op in operations], study.monitor.folds,
+                             ctx.rng("sm2/folds"))
+    name = study.monitor.detector
+    _, measured = measure(small, operations, folds, study.encoder.spectrum, chosen, [name],
+                          ctx)
+    mean_rows("budget/monitor", measured[name][1],
+              f"as monitor/paper_encoding/{name}/... with {chosen}-level codebooks", ctx)

@@ -1,5 +1,5 @@
 """Correction in closed loop: each operation run again in the physics with the skill model
-between the operator and the arm (`hmmskill.correction`), against the raw operation and
+of the fold that held it out between the operator and the arm (`hmmskill.correction`), against the raw operation and
 a replay of the best one; rows, `correction.csv`, a figure and the recording."""
 
 from __future__ import annotations
@@ -23,65 +23,72 @@ from .replay import _archetype
 ARMS = {"raw": (0.0, 0.7, 0.0), "corrected": (0.0, -0.7, 0.0)}
 
 
-def correction(study, hmm, encoder, symbols, operations, best, detector,
-               ctx: RunContext) -> None:
-    """Raw against corrected against the best replayed, per operation and in total;
-    `detector` is the study's fitted mistake monitor. An operation in which the monitor
-    never alarms runs in closed loop exactly as recorded (what the monitor sees is the
-    recording until its first alarm: tested), so only the others are simulated again.
-    The mistaken operations are also run with the planted mistakes as an oracle monitor:
-    what correction achieves once detection is perfect, with the best operation's
-    commands ("oracle") and, as the baseline that learns nothing, with the arm stopped
-    while flagged ("oracle_stop")."""
+def correction(study, operations, best, held_out, ctx: RunContext) -> None:
+    """Raw against corrected against the best replayed, per operation and in total.
+
+    Each operation is corrected by the skill model of the fold that held it out
+    (`held_out`, a `detection.HeldOut`): that fold's encoder, HMM and calibrated monitor,
+    and as reference its most likely training operation; nothing of the operation
+    itself, and no label. An operation in which that monitor never alarms runs in
+    closed loop exactly as recorded (what the monitor sees is the recording until its
+    first alarm: tested), so only the others are simulated again. The mistaken
+    operations are also run with the planted mistakes as an oracle monitor: what
+    correction achieves once detection is perfect, with the reference's commands
+    ("oracle") and, as the baseline that learns nothing, with the arm stopped while
+    flagged ("oracle_stop")."""
     cfg = study.correction
     if not cfg.enabled:
         return
-    window, hop = encoder.window, encoder.effective_hop
-    chosen = operations[best]
-    reference = Reference.from_performance(hmm, symbols[best], chosen.commands(), chosen.z,
-                                           window, hop)
+    window, hop = study.encoder.window, study.encoder.hop or study.encoder.window // 2
+    fs = operations[0].sample_rate
     settings = {"release_windows": cfg.release_windows,
-                "takeover": int(round(cfg.takeover_time * chosen.sample_rate)),
-                "blend": int(round(cfg.blend_time * chosen.sample_rate)),
-                "max_samples": int(round(cfg.max_substitution_time * chosen.sample_rate))}
+                "takeover": int(round(cfg.takeover_time * fs)),
+                "blend": int(round(cfg.blend_time * fs)),
+                "max_samples": int(round(cfg.max_substitution_time * fs))}
     seed = ctx.seed_for("sm2/operations")
+    references = []
+    for model in held_out.models:
+        reference = model.reference(operations, study.SPACE, study.rank_by)
+        stop = Reference(reference.commands * [0.0, 1.0, 1.0], reference.states,
+                         reference.progress)  # Z velocity 0 while flagged
+        references.append({"model": reference, "oracle": reference, "oracle_stop": stop})
 
-    stop = Reference(chosen.commands() * [0.0, 1.0, 1.0], reference.states,
-                     reference.progress)  # Z velocity 0 while flagged
-
-    def rerun(op, monitor, oracle=None, reference=reference):
-        corrector = Corrector(hmm, encoder, reference, monitor, **settings)
+    def rerun(op, monitor, policy, oracle=None):
+        k = held_out.fold_of[op.index]
+        model = held_out.models[k]
+        corrector = Corrector(model.hmm, model.encoder, references[k][policy], monitor,
+                              **settings)
         run = closed_loop.run_operation(op.index, corrector, study.SPACE, window, hop,
                                         study.operator_params(), seed,
                                         max_duration=study.max_duration, oracle=oracle)
         return run, corrector.log
 
     rows, shown = [], (None, (False, False))
-    chosen_ops = operations[:cfg.n_operations]
-    for op, seq in progress(list(zip(chosen_ops, symbols)), desc="correction",
-                            unit="operation"):
-        simulated = bool(detector.flags(seq).any())
+    for op in progress(operations[:cfg.n_operations], desc="correction", unit="operation"):
+        k = held_out.fold_of[op.index]
+        simulated = bool(held_out.flags[op.index].any())
         if simulated:
-            run, log = rerun(op, detector)
+            run, log = rerun(op, held_out.detectors[k], "model")
         else:
             run = closed_loop.ClosedLoopRun(op, op.commands(), np.ones(len(op.t)), False)
-            log = {"statistic": detector.statistics(seq).tolist(), "flag": [False] * len(seq)}
+            log = {"statistic": held_out.statistics[op.index].tolist(),
+                   "flag": [False] * len(held_out.statistics[op.index])}
         rows.append(_row(op, run, log, simulated))
         if op.quality == "mistaken":  # labels choose what the oracle runs, nothing else
-            for name, policy in (("oracle", reference), ("oracle_stop", stop)):
+            for policy in ("oracle", "oracle_stop"):
                 oracle = closed_loop.PlantedMistakes()
-                ideal, _ = rerun(op, oracle, oracle, policy)
-                rows[-1].update({f"{name}_{k}": v for k, v in
+                ideal, _ = rerun(op, oracle, policy, oracle)
+                rows[-1].update({f"{policy}_{key}": v for key, v in
                                  closed_loop.outcome(ideal.operation, ideal).items()})
         spans = closed_loop.mistake_spans(run.proposed[:, 0], run.operation.mistake_onsets)
         interest = (op.quality == "mistaken",  # shown: the first substituting in a mistake
                     any(run.substituted[span].any() for span in spans))
         if shown[0] is None or interest > shown[1]:
-            shown = ((op, run, log, detector.threshold_), interest)
+            shown = ((op, run, log, held_out.thresholds[op.index]), interest)
     table = pd.DataFrame(rows)
     with atomic_path(ctx.output_dir / "correction.csv") as tmp:
         table.to_csv(tmp, index=False)
-    _rows(table, closed_loop.outcome(sm2.replay_operation(chosen)), best, ctx)
+    _rows(table, closed_loop.outcome(sm2.replay_operation(operations[best])), best, ctx)
     ctx.save_figure(_plot(*shown[0], window, hop, study.SPACE), "correction_example.png")
     _record(*shown[0], window, hop, ctx)
 
@@ -103,7 +110,8 @@ def _pooled_rms(table, which):
 def _rows(t, replay, best, ctx):
     n, add = len(t), ctx.results.add
     planted = int(t["raw_mistakes"].sum())
-    how = f"{n} operations with the skill model between operator and arm"
+    how = (f"{n} operations, each with the skill model and label-free monitor of the fold "
+           f"that held it out between operator and arm")
     add("correction/success_rate", float(t["corrected_success"].mean()),
         note=f"ORU unscrewed and lifted >= {closed_loop.SUCCESS_LIFT:g} of the planned lift; "
              f"{how}; {int(t['timed_out'].sum())} timed out")
@@ -128,7 +136,7 @@ def _rows(t, replay, best, ctx):
     add("correction/raw/mistakes_executed", int(t["raw_mistakes_executed"].sum()),
         note=f"of {planted} planted: all reach the arm without correction")
     m = t[t["quality"] == "mistaken"]
-    for name, policy in (("oracle", "the best operation's commands"),
+    for name, policy in (("oracle", "the fold's most likely training operation's commands"),
                          ("oracle_stop", "Z velocity 0 (the arm stopped)")):
         if not len(m):
             break

@@ -50,12 +50,13 @@ def monitor_curve_plot(curves, space: str):
     return fig
 
 
-def monitor_example_plot(operations, statistics, flags, threshold, window: int, hop: int,
+def monitor_example_plot(operations, statistics, flags, thresholds, window: int, hop: int,
                          space: str, detector: str):
-    """The first mistaken operation's Z and its alarm statistic, alarms and planted onsets."""
+    """The first mistaken operation's Z and its alarm statistic, alarms and planted onsets;
+    `thresholds` per operation (each its held-out fold's)."""
     mistaken = [i for i, op in enumerate(operations) if len(op.mistake_onsets)]
     i = mistaken[0] if mistaken else 0
-    op, stat, flag = operations[i], statistics[i], flags[i]
+    op, stat, flag, threshold = operations[i], statistics[i], flags[i], thresholds[i]
     ends = window_end_samples(len(stat), window, hop) / op.sample_rate
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
     top.plot(op.t, op.z, "k-", lw=1)
@@ -69,7 +70,7 @@ def monitor_example_plot(operations, statistics, flags, threshold, window: int, 
     bottom.set_xlabel("time (s); orange: planted mistaken command")
     bottom.set_ylabel("standardized")
     bottom.legend(fontsize=7)
-    top.set_title(f"Monitor ({space}): operation No. {op.index + 1} ({op.quality})")
+    top.set_title(f"Monitor ({space}, held out): operation No. {op.index + 1} ({op.quality})")
     return fig
 
 

@@ -17,9 +17,10 @@ from .schema import SIGNALS
 RUN_OFFSETS = {"replay": (0.0, 0.0, 0.0), "best": (0.0, 1.4, 0.0), "worst": (0.0, -1.4, 0.0)}
 
 
-def selection(study, hmm, encoder, symbols, operations, best, worst, detector, ctx):
+def selection(study, hmm, encoder, symbols, operations, best, worst, held_out, ctx):
     """Replay the most likely performance on the robot; record it beside best and worst,
-    each with its forward-score increments and the monitor's (`detector`) statistic."""
+    each with its forward-score increments and the statistic of the monitor of the fold
+    that held the best or worst out (`held_out`, a `detection.HeldOut`)."""
     chosen = operations[best]
     increments = {i: hmm.log_increments(symbols[i]) for i in (best, worst)}
     exact = sm2.replay_operation(chosen)
@@ -41,10 +42,13 @@ def selection(study, hmm, encoder, symbols, operations, best, worst, detector, c
                          f"{increments[best].sum():.1f} (joint space sees the other "
                          f"joint paths, Cartesian space does not)")
     _log_scene(ctx)
+    judged = {"replay": held_out.judge(held_out.fold_of[best], SIGNALS[study.SPACE](replay)),
+              "best": (held_out.statistics[best], held_out.thresholds[best]),
+              "worst": (held_out.statistics[worst], held_out.thresholds[worst])}
     runs = (("replay", replay, replay_increments), ("best", chosen, increments[best]),
             ("worst", operations[worst], increments[worst]))
     for name, op, increment in runs:
-        _log_run(study, name, op, encoder, increment, detector, ctx)
+        _log_run(study, name, op, encoder, increment, judged[name], ctx)
 
 
 def _log_scene(ctx: RunContext) -> None:
@@ -81,8 +85,9 @@ def _archetype(shape):
     raise ValueError(f"no drawing for geom kind {shape.kind!r}")
 
 
-def _log_run(study, name, op, encoder, increment, detector, ctx):
-    """Body poses, Z, vertical velocity, symbols, increments and the monitor of one run."""
+def _log_run(study, name, op, encoder, increment, judged, ctx):
+    """Body poses, Z, vertical velocity, symbols, increments and the monitor of one run
+    (`judged`: its held-out monitor's statistic per window and threshold)."""
     dt = 1.0 / op.sample_rate
     for b, body in enumerate(op.body_names):
         ctx.recording.poses(f"world/{name}/{body}", op.body_positions[:, b],
@@ -101,9 +106,8 @@ def _log_run(study, name, op, encoder, increment, detector, ctx):
                              seconds_per_step=dt)
     ctx.recording.series(f"hmm/log_increment/{name}", increment, steps=ends,
                          seconds_per_step=dt)
-    ctx.recording.series(f"hmm/monitor/{name}", detector.statistics(symbols), steps=ends,
-                         seconds_per_step=dt)
-    ctx.recording.series(f"hmm/monitor/{name}_threshold",
-                         np.full(len(ends), detector.threshold_), steps=ends,
-                         seconds_per_step=dt)
+    statistic, threshold = judged
+    ctx.recording.series(f"hmm/monitor/{name}", statistic, steps=ends, seconds_per_step=dt)
+    ctx.recording.series(f"hmm/monitor/{name}_threshold", np.full(len(ends), threshold),
+                         steps=ends, seconds_per_step=dt)
 

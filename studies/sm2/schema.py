@@ -5,7 +5,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import ClassVar, List, Optional
 
-from hmmskill.monitor import ALARMS, DETECTORS, MistakeMonitor
+from hmmskill.monitor import ALARMS, DETECTORS, MahalanobisMonitor, MistakeMonitor
+from hmmskill.spectra import SPECTRA
 from hmmskill.worlds import sm2
 from hmmskill.worlds.sm2 import closed_loop
 
@@ -24,26 +25,54 @@ SIGNALS = {
 class MonitorConfig:
     """The mistake monitor (`hmmskill.monitor.MistakeMonitor`) and how it is measured.
 
-    detector: the one whose numbers are `monitor/detection_rate` and the alarms the
-    correction uses; compare: every detector measured side by side (rows
-    `monitor/<detector>/...`). alarm, drift, alarms_per_minute (the label-free budget
-    that sets each threshold on the training operations), background_states,
-    max_substates: the monitor's settings. tolerance: seconds after a mistake's onset in
-    which an alarm counts as its detection. curve_budgets: the budgets swept for the
-    operating curves.
+    Measured on held-out folds: the operations are split into `folds` folds stratified
+    by quality; for fold k the encoder and HMM are fitted on the other folds but for
+    the smooth operations of fold k + 1, on which each threshold is set (a good
+    operator's calibration session: the one use of a quality label), and only fold k
+    is scored. n_levels: the monitor encoder's codebook size (None: study.encoder's).
+
+    encoding: the window feature (`SymbolEncoder.spectrum`) of the monitor's encoder,
+    whose numbers are `monitor/...`; encodings: those measured side by side (rows
+    `monitor/<encoding>/<detector>/...`, the study's own `study.encoder` as
+    `paper_encoding`). detector: the one whose numbers are `monitor/...` and the
+    alarms the correction uses; compare: every detector measured side by side. alarm,
+    drift, alarms_per_minute (the label-free budget that sets each threshold on the
+    calibration operations), background_states, max_substates: the monitor's
+    settings. tolerance: seconds after a mistake's onset in which an alarm counts as
+    its detection (and not as a false alarm). curve_budgets: the budgets swept for the
+    operating curves. baseline_ridge: the shrinkage of the Mahalanobis baseline
+    (`monitor/baseline/...`, on the `encoding`'s window features).
     """
 
+    folds: int = 5
+    n_levels: Optional[int] = None
+    encoding: str = "relative_waveform"
+    encodings: List[str] = field(default_factory=lambda: ["signed", "waveform",
+                                                          "relative_waveform"])
     detector: str = "increment"
     compare: List[str] = field(default_factory=lambda: list(DETECTORS))
-    alarm: str = "cusum"
+    alarm: str = "window"
     drift: float = 1.0
     alarms_per_minute: float = 1.0
     background_states: int = 1
     max_substates: int = 8
     tolerance: float = 1.0
     curve_budgets: List[float] = field(default_factory=lambda: [0.25, 0.5, 1.0, 2.0, 4.0])
+    baseline_ridge: float = 1e-3
 
     def __post_init__(self):
+        require(self.folds >= 2, "study.monitor.folds", self.folds, ">= 2")
+        require(self.n_levels is None or self.n_levels >= 2, "study.monitor.n_levels",
+                self.n_levels, "null or >= 2")
+        for key, value in (("encoding", self.encoding), *(("encodings", e)
+                                                          for e in self.encodings)):
+            require(value in SPECTRA, f"study.monitor.{key}", value, f"one of {SPECTRA}")
+        require(len(set(self.encodings)) == len(self.encodings), "study.monitor.encodings",
+                self.encodings, "distinct values")
+        require(len(set(self.compare)) == len(self.compare), "study.monitor.compare",
+                self.compare, "distinct values")
+        require(self.baseline_ridge > 0, "study.monitor.baseline_ridge",
+                self.baseline_ridge, "> 0")
         for key, value in (("detector", self.detector), *(("compare", d) for d in self.compare)):
             require(value in DETECTORS, f"study.monitor.{key}", value, f"one of {DETECTORS}")
         require(self.detector in self.compare, "study.monitor.detector", self.detector,
@@ -60,6 +89,11 @@ class MonitorConfig:
         return MistakeMonitor(detector, self.alarm, self.drift,
                               alarms_per_minute or self.alarms_per_minute,
                               self.background_states, self.max_substates, random_state)
+
+    def baseline(self, alarms_per_minute: float | None = None) -> MahalanobisMonitor:
+        return MahalanobisMonitor(self.alarm, self.drift,
+                                  alarms_per_minute or self.alarms_per_minute,
+                                  self.baseline_ridge)
 
 
 @dataclass
@@ -109,6 +143,37 @@ class CorrectionConfig:
 
 
 @dataclass
+class SluggishConfig:
+    """enabled: run every held-out operation again with a `hmmskill.pace.PaceExecutor`
+    (the fold's skill model, calibrated on its calibration operations) between operator
+    and arm (rows `sluggish/...`). slack, progress_tol, agree_samples, agree_tol,
+    tracking: the executor's settings (chosen on seeds 0-4)."""
+
+    enabled: bool = True
+    slack: int = 0
+    progress_tol: float = 0.005
+    agree_samples: int = 80
+    agree_tol: float = 0.05
+    tracking: float = 2.0
+
+    def check(self, space: str) -> None:
+        if self.enabled:
+            require(space in closed_loop.SPACES, "study.sluggish.enabled", self.enabled,
+                    f"false in the {space} space (the executor runs in "
+                    f"{tuple(closed_loop.SPACES)})")
+        for key in ("slack", "progress_tol", "agree_tol", "tracking"):
+            require(getattr(self, key) >= 0, f"study.sluggish.{key}", getattr(self, key),
+                    ">= 0")
+        require(self.agree_samples >= 1, "study.sluggish.agree_samples",
+                self.agree_samples, ">= 1")
+
+    def settings(self) -> dict:
+        return {"slack": self.slack, "progress_tol": self.progress_tol,
+                "agree_samples": self.agree_samples, "agree_tol": self.agree_tol,
+                "tracking": self.tracking}
+
+
+@dataclass
 class Sm2Study:
     """Settings shared by the three SM^2 studies; a subclass fixes SPACE and the defaults.
 
@@ -121,7 +186,8 @@ class Sm2Study:
     online_batch: operations per `partial_fit` call; online_every: rank all operations
     after every this many arrivals. monitor: the mistake monitor (`MonitorConfig`);
     budget: the codebook by paper 000's rule (`BudgetConfig`); correction: the
-    closed-loop correction's settings (`CorrectionConfig`).
+    closed-loop correction's settings (`CorrectionConfig`); sluggish: the pace
+    executor's (`SluggishConfig`).
     """
 
     SPACE: ClassVar[str] = ""
@@ -143,16 +209,21 @@ class Sm2Study:
     monitor: MonitorConfig = field(default_factory=MonitorConfig)
     budget: BudgetConfig = field(default_factory=BudgetConfig)
     correction: CorrectionConfig = field(default_factory=CorrectionConfig)
+    sluggish: SluggishConfig = field(default_factory=SluggishConfig)
 
     def __post_init__(self):
         require_positive("study", self, "n_operations", "max_duration", "converge_fraction",
                          "online_batch", "online_every", "length_strata")
         require(self.n_operations >= 4, "study.n_operations", self.n_operations, ">= 4")
+        require(self.n_operations >= 2 * self.monitor.folds, "study.n_operations",
+                self.n_operations, f">= 2 * study.monitor.folds = {2 * self.monitor.folds} "
+                "(every fold holds out operations and trains on the rest)")
         require(self.rank_by in RANK_BY, "study.rank_by", self.rank_by, f"one of {RANK_BY}")
         require(self.converge_fraction < 1, "study.converge_fraction",
                 self.converge_fraction, "< 1")
         check_model(self)
         self.correction.check(self.n_operations, self.SPACE)
+        self.sluggish.check(self.SPACE)
         layout = "streams" if self.SPACE == "joint" else "joined"
         require(self.encoder.layout == layout, "study.encoder.layout", self.encoder.layout,
                 f"{layout!r} in the {self.SPACE} space")

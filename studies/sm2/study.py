@@ -1,4 +1,5 @@
-"""The SM^2 study's run: data, encoding and training, ranking, online update, monitor,
+"""The SM^2 study's run: data, encoding and training, ranking, online update (all on every
+operation, as the paper), then the monitor and the correction on held-out folds, and
 selection; each step a call into this package's modules."""
 
 from __future__ import annotations
@@ -12,10 +13,12 @@ from .correction import correction
 from .data import data_rows, load_operations
 from .detection import monitor
 from .figures import typical_plot
+from .folds import stratified_folds
 from .online import online
 from .ranking import ranking_results, write_scores
 from .replay import selection
 from .schema import Sm2Study
+from .sluggish import sluggish
 from .training import encode, train, training_results
 
 
@@ -74,7 +77,9 @@ def run(study: Sm2Study, ctx: RunContext) -> None:
         parameter_budget(study, operations, int(lengths.sum()), ctx)
 
     online(study, encoder.n_symbols_, symbols, ranked, ctx)
-    detector = monitor(study, hmm, encoder, symbols, operations, ctx)
-    write_scores(study, operations, scores, lengths, [detector.flags(s) for s in symbols], ctx)
-    selection(study, hmm, encoder, symbols, operations, best, worst, detector, ctx)
-    correction(study, hmm, encoder, symbols, operations, best, detector, ctx)
+    folds = stratified_folds(qualities, study.monitor.folds, ctx.rng("sm2/folds"))
+    held_out = monitor(study, operations, folds, ctx)
+    write_scores(study, operations, scores, lengths, held_out.flags, ctx)
+    selection(study, hmm, encoder, symbols, operations, best, worst, held_out, ctx)
+    correction(study, operations, best, held_out, ctx)
+    sluggish(study, operations, held_out, ctx)
