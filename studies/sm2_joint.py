@@ -4,7 +4,7 @@ from dataclasses import dataclass, field
 
 from .config import EncoderConfig
 from .sm2 import Sm2Study, blueprint, run  # noqa: F401  (the study's entry points)
-from .sm2.schema import SluggishConfig
+from .sm2.schema import MonitorConfig, SluggishConfig
 
 
 @dataclass
@@ -17,6 +17,7 @@ class Sm2Joint(Sm2Study):
     PAPER = {"best": 77, "worst": 4}
 
     name: str = "sm2_joint"
+    monitor: MonitorConfig = field(default_factory=lambda: MonitorConfig(encoding="waveform"))
     encoder: EncoderConfig = field(default_factory=lambda: EncoderConfig(
         window=16, hop=8, spectrum="amplitude", fft_mode="twosided", layout="streams",
         n_levels=256))

@@ -4,6 +4,7 @@ from dataclasses import dataclass, field
 
 from .config import HMMConfig
 from .sm2 import Sm2Study, blueprint, run  # noqa: F401  (the study's entry points)
+from .sm2.schema import MonitorConfig
 
 
 @dataclass
@@ -15,6 +16,8 @@ class Sm2Velocity(Sm2Study):
     PAPER = {"best": 49, "worst": 4}
 
     name: str = "sm2_velocity"
+    monitor: MonitorConfig = field(
+        default_factory=lambda: MonitorConfig(encoding="relative_waveform"))
     hmm: HMMConfig = field(default_factory=lambda: HMMConfig(n_iter=12))
 
 

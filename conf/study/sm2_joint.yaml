@@ -28,8 +28,10 @@ converge_fraction: 0.01
 online_batch: 1                  # operations per online update
 online_every: ${scale:10,2}      # rank all after every this many arrivals
 monitor:                         # the mistake monitor (hmmskill.monitor.MistakeMonitor)
-  folds: 5                       # held out: fit on 4 folds, calibrate on their smooth ops
-  encoding: relative_waveform    # the monitor's window feature (chosen on seeds 0-4)
+  folds: 5                       # held out: score fold k, fit on the rest but for ...
+                                 # ... fold k+1's smooth ops, which set the thresholds
+  n_levels: 64                   # the monitor encoder's codebook (chosen on seeds 0-4)
+  encoding: waveform              # the monitor's window feature (chosen on seeds 0-4)
   encodings: [signed, waveform, relative_waveform]   # measured beside study.encoder's
   detector: increment            # the one in monitor/detection_rate (chosen on seeds 0-4)
   compare: [increment, likelihood_ratio, state, state_duration]

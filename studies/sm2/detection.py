@@ -54,16 +54,17 @@ def minutes_outside(op, tolerance: int) -> float:
                  / op.sample_rate / 60)
 
 
-def score_fold(statistics, threshold: float, operations, window: int, hop: int,
+def score_fold(statistics, threshold, operations, window: int, hop: int,
                tolerance: int) -> dict:
-    """One monitor on one fold's held-out operations: window AUC (windows ending within
+    """One monitor (its threshold, or one per operation) on held-out operations: window AUC (windows ending within
     the tolerance after an onset against the rest), detection per planted onset (an
     alarm within the tolerance after it), delays, and false alarms (alarms detecting no
     onset) per minute outside the tolerances."""
     hits, delays, false, near = [], [], 0, []
-    for op, stat in zip(operations, statistics):
+    thresholds = np.broadcast_to(threshold, (len(operations),))
+    for op, stat, level in zip(operations, statistics, thresholds):
         ends = window_end_samples(len(stat), window, hop)
-        hit, delay, n_false = score_alarms(ends[alarm_starts(stat > threshold)],
+        hit, delay, n_false = score_alarms(ends[alarm_starts(stat > level)],
                                            op.mistake_onsets, tolerance)
         hits.extend(hit)
         delays.extend(delay)
@@ -158,6 +159,7 @@ def monitor(study: Sm2Study, operations, folds, ctx) -> HeldOut:
             _baseline(study, operations, models, ctx)
     models, detectors, _ = kept
     held_out = _held_out(models, detectors, len(operations))
+    _false_alarms_by_quality(study, operations, held_out, ctx)
     _curves(study, operations, models, held_out, ctx)
     window, hop = study.encoder.window, study.encoder.hop or study.encoder.window // 2
     ctx.save_figure(monitor_example_plot(operations, held_out.statistics, held_out.flags,
@@ -165,6 +167,23 @@ def monitor(study: Sm2Study, operations, folds, ctx) -> HeldOut:
                                          f"{cfg.encoding}, {cfg.detector}"),
                     "monitor_example.png")
     return held_out
+
+
+def _false_alarms_by_quality(study, operations, held_out, ctx):
+    """The kept monitor's false alarms per minute on each quality's held-out operations:
+    a threshold set on smooth ones meets sluggish motion as something it never saw."""
+    window, hop = study.encoder.window, study.encoder.hop or study.encoder.window // 2
+    tolerance = round(study.monitor.tolerance * operations[0].sample_rate)
+    for quality in dict.fromkeys(op.quality for op in operations):
+        chosen = [i for i, op in enumerate(operations) if op.quality == quality]
+        scored = score_fold([held_out.statistics[i] for i in chosen],
+                            held_out.thresholds[chosen], [operations[i] for i in chosen],
+                            window, hop, tolerance)
+        ctx.results.add(f"monitor/false_alarms_per_minute/{quality}",
+                        scored["false_alarms_per_minute"],
+                        note=f"{scored['false']} false alarms in {scored['minutes']:.1f} min of "
+                             f"the {len(chosen)} {quality} operations, each scored by the "
+                             f"fold that held it out")
 
 
 def _baseline(study, operations, models, ctx):

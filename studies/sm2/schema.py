@@ -45,8 +45,8 @@ class MonitorConfig:
     """
 
     folds: int = 5
-    n_levels: Optional[int] = None
-    encoding: str = "relative_waveform"
+    n_levels: Optional[int] = 64
+    encoding: str = "signed"
     encodings: List[str] = field(default_factory=lambda: ["signed", "waveform",
                                                           "relative_waveform"])
     detector: str = "increment"
