@@ -45,6 +45,18 @@ def require(condition: bool, key: str, value, what: str) -> None:
         raise ValueError(f"{key} must be {what}, got {value!r}")
 
 
+def check_block(key: str, block) -> None:
+    """A bootstrap block length (``hmmskill.similarity.bootstrap_log_per_symbol``): an
+    int >= 1 (1: subsequences independent), or None for ``round(n ** (1/3))``."""
+    require(block is None or block >= 1, key, block,
+            "an int >= 1 (1: subsequences independent) or null (round(n^(1/3)))")
+
+
+def block_text(block: int | None) -> str:
+    """A bootstrap block length as the results' notes say it."""
+    return "round(n^(1/3))" if block is None else str(block)
+
+
 def require_positive(prefix: str, obj, *names: str) -> None:
     for name in names:
         value = getattr(obj, name)

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass
+from typing import Optional
 
 import matplotlib.pyplot as plt
 import numpy as np
@@ -32,7 +33,7 @@ from hmmskill.similarity import (
 from hmmskill.worlds.driving import Road
 
 from .app import RunContext
-from .config import require_positive
+from .config import block_text, check_block, require_positive
 from .driving_data import (
     DRIVERS,
     SOUND_DEPARTURES,
@@ -60,6 +61,7 @@ PAPER_TABLE2 = pd.DataFrame(
 class DrivingStudy(DrivingSettings):
     name: str = "driving"
     n_boot: int = 1000
+    bootstrap_block: Optional[int] = None
     figure_seconds: float = 60.0
     render_view: bool = True
     record_stride: int = 5
@@ -67,6 +69,7 @@ class DrivingStudy(DrivingSettings):
     def __post_init__(self):
         super().__post_init__()
         require_positive("study", self, "n_boot", "figure_seconds", "record_stride")
+        check_block("study.bootstrap_block", self.bootstrap_block)
 
 
 SCHEMA = DrivingStudy
@@ -134,11 +137,13 @@ def _report_table2(study, table, hmms, pieces, ctx: RunContext) -> None:
         for seq in SEQUENCES:
             low, high, _ = bootstrap_similarity(
                 hmms[hmm_name], pieces[hmm_name], pieces[seq], n_boot=study.n_boot,
+                block=study.bootstrap_block,
                 random_state=ctx.seed_for(f"boot/{seq}/{hmm_name}"))
             ctx.results.add(f"sigma/{seq}/{hmm_name}", float(table.loc[seq, hmm_name]),
                             paper=float(PAPER_TABLE2.loc[seq, hmm_name]),
                             note=f"95% bootstrap CI [{low:.3f}, {high:.3f}] (resampling "
-                                 f"{study.subsequence}-symbol subsequences, HMM fixed)")
+                                 f"{study.subsequence}-symbol subsequences in blocks of "
+                                 f"{block_text(study.bootstrap_block)}, HMM fixed)")
     for a, b in (("oliver", "oliver_model"), ("stan", "stan_model"), ("oliver", "stan"),
                  ("oliver_model", "stan_model")):
         value = symmetric_similarity(hmms[a], hmms[b], pieces[a], pieces[b])

@@ -16,7 +16,7 @@ from __future__ import annotations
 import logging
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
-from typing import List
+from typing import List, Optional
 
 import matplotlib.pyplot as plt
 import numpy as np
@@ -28,7 +28,7 @@ from hmmskill.similarity import bootstrap_similarity, similarity, symmetric_simi
 from hmmskill.worlds import difference as toy
 
 from .app import RunContext
-from .config import EncoderConfig, HMMConfig, require, require_positive
+from .config import EncoderConfig, HMMConfig, block_text, check_block, require, require_positive
 from .driving_data import (
     DRIVERS,
     DrivingSettings,
@@ -55,6 +55,7 @@ TOY_MODELS = ("model1", "model2", "model3")
 class SensitivityStudy(DrivingSettings):
     name: str = "sensitivity"
     n_boot: int = 1000
+    bootstrap_block: Optional[int] = None
     n_states_grid: List[int] = field(default_factory=lambda: [3, 5, 8])
     n_levels_grid: List[int] = field(default_factory=lambda: [16, 32, 64, 128])
     window_grid: List[int] = field(default_factory=lambda: [8, 16, 32])
@@ -68,6 +69,7 @@ class SensitivityStudy(DrivingSettings):
     def __post_init__(self):
         super().__post_init__()
         require_positive("study", self, "n_boot", "n_inits")
+        check_block("study.bootstrap_block", self.bootstrap_block)
         for key in ("n_states_grid", "n_levels_grid", "window_grid"):
             require(len(getattr(self, key)) > 0 and min(getattr(self, key)) >= 2,
                     f"study.{key}", getattr(self, key), "a non-empty list of ints >= 2")
@@ -188,6 +190,7 @@ def _evaluate(study, world: World, s: dict, ctx: RunContext) -> list[dict]:
             compared = pieces[v]
             low, high, _ = bootstrap_similarity(hmms[u], train[u], compared,
                                                 n_boot=study.n_boot,
+                                                block=study.bootstrap_block,
                                                 random_state=ctx.seed_for(f"boot/{v}/{u}"))
             rows.append({"kind": "sigma", "cell": f"{world.name}/{v}/{u}",
                          "sigma": similarity(hmms[u], train[u], compared),
@@ -229,7 +232,8 @@ def _report(study, table: pd.DataFrame, ctx: RunContext) -> None:
     for row in table.itertuples():
         kind = "" if row.kind == "sigma" else f"{row.kind}/"
         note = (f"95% bootstrap CI [{row.low:.3f}, {row.high:.3f}] (subsequences "
-                "resampled, HMM fixed)" if row.kind == "sigma" else
+                f"resampled in blocks of {block_text(study.bootstrap_block)}, HMM fixed)"
+                if row.kind == "sigma" else
                 "training symbols per free HMM parameter (paper 000: well above 1) over "
                 f"{int(row.pieces)} training sequences" if row.kind == "budget" else
                 "sqrt(P_VU P_UV / (P_UU P_VV)), an HMM trained on each side")

@@ -13,6 +13,7 @@ symbols and HMMs with the same functions. This module gives them:
   like the driving study's drives;
 - ``encode``, ``pieces_of``, ``train_hmm``: trajectories to symbols to subsequences to
   a validating HMM, with every setting given (the sensitivity study varies them);
+  ``recording_of``: which recording each subsequence came from;
 """
 
 from __future__ import annotations
@@ -106,6 +107,13 @@ def pieces_of(sequences: list[np.ndarray], length: int) -> list[np.ndarray]:
     if length == 0:
         return list(sequences)
     return [p for s in sequences for p in split_subsequences(s, length)]
+
+
+def recording_of(sequences: list[np.ndarray], length: int) -> np.ndarray:
+    """The index of the sequence that each piece of ``pieces_of(sequences, length)``
+    came from: the recordings that a bootstrap resamples whole."""
+    counts = [1 if length == 0 else len(split_subsequences(s, length)) for s in sequences]
+    return np.repeat(np.arange(len(sequences)), counts)
 
 
 def train_hmm(config: HMMConfig, n_symbols: int, pieces: list[np.ndarray], seed: int,

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass, field
+from typing import Optional
 
 import matplotlib.pyplot as plt
 import numpy as np
@@ -25,8 +26,16 @@ from hmmskill.similarity import (
 from hmmskill.worlds import difference as toy
 
 from .app import RunContext
-from .config import EncoderConfig, HMMConfig, check_model, require, require_positive
-from .sigma_data import as_runs, encode, pieces_of, toy_inputs, train_hmm
+from .config import (
+    EncoderConfig,
+    HMMConfig,
+    block_text,
+    check_block,
+    check_model,
+    require,
+    require_positive,
+)
+from .sigma_data import as_runs, encode, pieces_of, recording_of, toy_inputs, train_hmm
 
 log = logging.getLogger(__name__)
 MODELS = ("model1", "model2", "model3")
@@ -44,13 +53,21 @@ class ToyStudy:
     input_correlation: float = 0.5
     subsequence: int = 40
     n_boot: int = 1000
+    bootstrap_block: Optional[int] = None
+    coverage_runs: int = 100
+    coverage_development: int = 50
+    coverage_fresh_runs: int = 200
     encoder: EncoderConfig = field(default_factory=lambda: EncoderConfig(n_levels=32))
     hmm: HMMConfig = field(default_factory=HMMConfig)
 
     def __post_init__(self):
         check_model(self)
         require_positive("study", self, "fig1_steps", "n_runs", "run_steps", "input_std",
-                         "subsequence", "n_boot")
+                         "subsequence", "n_boot", "coverage_fresh_runs")
+        check_block("study.bootstrap_block", self.bootstrap_block)
+        require(0 <= self.coverage_development <= self.coverage_runs,
+                "study.coverage_development", self.coverage_development,
+                f"in [0, study.coverage_runs={self.coverage_runs}]")
         require(0 <= self.input_correlation < 1, "study.input_correlation",
                 self.input_correlation, "in [0, 1)")
 
@@ -72,6 +89,7 @@ def run(study: ToyStudy, ctx: RunContext) -> None:
     _table1(ctx)
     _figure1(study, ctx)
     _stochastic_similarity(study, ctx)
+    _coverage(study, ctx)
 
 
 def _table1(ctx: RunContext) -> None:
@@ -137,11 +155,12 @@ def _stochastic_similarity(study: ToyStudy, ctx: RunContext) -> None:
                          unit="process"):
         sigma = similarity(hmm, pieces["system"], pieces[name])
         low, high, _ = bootstrap_similarity(hmm, pieces["system"], pieces[name],
-                                            n_boot=study.n_boot,
+                                            n_boot=study.n_boot, block=study.bootstrap_block,
                                             random_state=ctx.seed_for(f"boot/{name}"))
         sigmas[name] = sigma
         ctx.results.add(f"sigma/{name}", sigma, paper=paper_order.get(name, ""),
-                        note=f"95% bootstrap CI [{low:.3f}, {high:.3f}]" +
+                        note=f"95% bootstrap CI [{low:.3f}, {high:.3f}] (blocks of "
+                             f"{block_text(study.bootstrap_block)} subsequences)" +
                              ("; fresh runs of the true system: the method's noise floor"
                               if name == "system_fresh" else ""))
         window_loglik, centres = subsequence_scores(hmm, symbols[name][0], study.subsequence,
@@ -185,3 +204,84 @@ def _sigma_figure(sigmas: dict[str, float], symmetric: dict[str, float],
     ax.set_title("Stochastic similarity under a random input (the paper's argument)")
     ax.legend(fontsize=8)
     ctx.save_figure(fig, "fig1b_sigma.png")
+
+
+# ------------------------------------------------------------------ coverage
+METHODS = ("independent", "block", "recording")
+
+
+def _coverage(study: ToyStudy, ctx: RunContext) -> None:
+    """How often one run's 95% interval of sigma contains the sigma it estimates.
+
+    Each of ``coverage_runs`` replications draws the whole toy anew (source, compared
+    runs, codebook, HMM). The sigma estimated is the fixed-HMM population value
+    ``exp(l_V - l_U)``, where ``l_X`` is the pooled log of Eq. 6 of paper 000 under the
+    replication's HMM on ``coverage_fresh_runs`` fresh runs of X, cut into pieces like
+    the data: what the interval would shrink to with endless data on both sides and
+    the training as it was (the bootstrap keeps the HMM fixed). For ``system_fresh`` it
+    is 1. The first ``coverage_development`` replications chose the default block; the
+    rest are held out.
+    """
+    hits = {}
+    for r in progress(range(study.coverage_runs), desc="interval coverage", unit="run"):
+        for key, covered in _coverage_replicate(study, ctx, r).items():
+            hits.setdefault(key, []).append(covered)
+    for (name, method), covered in hits.items():
+        covered = np.asarray(covered, dtype=float)
+        for half, part in (("development", covered[:study.coverage_development]),
+                           ("held_out", covered[study.coverage_development:])):
+            ctx.results.add(f"coverage/{name}/{method}/{half}",
+                            float(part.mean()) if len(part) else float("nan"),
+                            paper="0.95 (nominal)",
+                            note=f"share of {len(part)} runs whose 95% interval "
+                                 f"({_method_text(study, method)}) holds the fixed-HMM "
+                                 f"sigma of {study.coverage_fresh_runs} fresh runs a side")
+
+
+def _coverage_replicate(study: ToyStudy, ctx: RunContext, r: int) -> dict:
+    """Replication ``r``: {(compared, method): whether its interval holds the sigma}."""
+    prefix = f"coverage/{r}"
+    runs = {name: toy_inputs(study, ctx, f"{prefix}/{name}")
+            for name in ("system", "system_fresh", *MODELS)}
+    runs |= {f"endless/{name}": toy_inputs(study, ctx, f"{prefix}/endless/{name}",
+                                           study.coverage_fresh_runs)
+             for name in ("system", *MODELS)}
+    runs = {name: as_runs(toy.simulate(toy.COEFFICIENTS[_process(name)], x))
+            for name, x in runs.items()}
+    encoder, symbols = encode(study.encoder, runs, ("system",),
+                              ctx.seed_for(f"{prefix}/encoder"))
+    pieces = {name: pieces_of(seqs, study.subsequence) for name, seqs in symbols.items()}
+    groups = {name: recording_of(seqs, study.subsequence) for name, seqs in symbols.items()}
+    hmm = train_hmm(study.hmm, encoder.n_symbols_, pieces["system"],
+                    ctx.seed_for(f"{prefix}/hmm"))
+    covered = {}
+    for name in ("system_fresh", *MODELS):
+        target = 1.0 if name == "system_fresh" else similarity(
+            hmm, pieces["endless/system"], pieces[f"endless/{name}"])
+        for method in METHODS:
+            low, high, _ = bootstrap_similarity(
+                hmm, pieces["system"], pieces[name], n_boot=study.n_boot,
+                random_state=ctx.seed_for(f"{prefix}/boot/{name}"),
+                **_method_arguments(study, method, groups["system"], groups[name]))
+            covered[(name, method)] = low <= target <= high
+    return covered
+
+
+def _process(name: str) -> str:
+    """The system or model whose coefficients made the named set."""
+    return name.removeprefix("endless/").removesuffix("_fresh")
+
+
+def _method_arguments(study: ToyStudy, method: str, source_groups, other_groups) -> dict:
+    """bootstrap_similarity's resampling arguments of each interval whose coverage is
+    measured: pieces independent, in the study's blocks, or whole runs."""
+    return {"independent": {"block": 1},
+            "block": {"block": study.bootstrap_block},
+            "recording": {"source_groups": source_groups, "other_groups": other_groups},
+            }[method]
+
+
+def _method_text(study: ToyStudy, method: str) -> str:
+    return {"independent": "subsequences independent",
+            "block": f"blocks of {block_text(study.bootstrap_block)} subsequences",
+            "recording": "whole runs resampled"}[method]

@@ -317,7 +317,9 @@ def run(study: ValidateStudy, ctx: RunContext) -> None:
     # renaming a set must not change its numbers.
     content = {name: SOURCE if name == SOURCE else content_digest(flat[name])
                for name in sets}
-    sigmas = _sigmas(study, ctx, hmm, flat, notes, counts, sets, content)
+    files = {name: np.repeat(np.arange(len(ps)), [len(p) for p in ps])
+             for name, ps in pieces.items()}
+    sigmas = _sigmas(study, ctx, hmm, flat, files, notes, counts, sets, content)
     hmms = {SOURCE: hmm}
     for name in study.data.compare:
         if notes[name]:
@@ -362,18 +364,22 @@ def check_source(encoder: EncoderConfig, trajectories: list[Trajectory], key: st
         raise InputError(str(exc)) from exc
 
 
-def _sigmas(study, ctx, hmm, flat, notes, counts, sets, content) -> dict[str, tuple]:
+def _sigmas(study, ctx, hmm, flat, files, notes, counts, sets, content) -> dict[str, tuple]:
+    """Sigma of every set with its bootstrap interval; ``files`` labels the trajectory
+    that each piece of ``flat`` came from: a trajectory's pieces are dependent, so whole
+    trajectories are resampled."""
     sigmas = {}
     for name, seqs in progress(flat.items(), desc="sigma and its bootstrap",
                                total=len(flat), unit="set"):
         low, high, _ = bootstrap_similarity(
             hmm, flat[SOURCE], seqs, n_boot=study.n_boot, confidence=study.confidence,
-            random_state=ctx.seed_for(f"boot/{content[name]}"))
+            random_state=ctx.seed_for(f"boot/{content[name]}"),
+            source_groups=files[SOURCE], other_groups=files[name])
         sigma = similarity(hmm, flat[SOURCE], seqs)
         sigmas[name] = (sigma, low, high)
         pct = f"{100 * study.confidence:g}%"
-        note = (f"{pct} bootstrap CI [{low:.3f}, {high:.3f}]; {len(sets[name])} "
-                f"trajectories, {counts[name]} symbols")
+        note = (f"{pct} bootstrap CI [{low:.3f}, {high:.3f}] (whole trajectories "
+                f"resampled); {len(sets[name])} trajectories, {counts[name]} symbols")
         ctx.results.add(f"sigma/{name}", sigma,
                         paper="1 (by definition)" if name == SOURCE else None,
                         note="; ".join(filter(None, [note, notes[name]])))

@@ -227,3 +227,26 @@ def test_bad_monitor_settings_fail_naming_the_key():
         MonitorConfig(encodings=["signed", "signed"])
     with pytest.raises(ValueError, match="study.n_operations"):
         Sm2Velocity(n_operations=8)
+
+
+def test_goal_findings_read_the_rows_they_name():
+    from hmmskill.io.results import ResultTable
+    from studies.sm2.goals import goals
+
+    class Ctx:
+        results = ResultTable()
+
+    ctx = Ctx()
+    for quantity, value in (("monitor/window_auc", 0.91), ("monitor/detection_rate", 0.85),
+                            ("monitor/false_alarms_per_minute", 1.2),
+                            ("correction/mistakes_executed", 8),
+                            ("correction/raw/mistakes_executed", 32),
+                            ("correction/success_rate", 1.0),
+                            ("correction/duration_ratio", 1.04)):
+        ctx.results.add(quantity, value)
+    goals(ctx)
+    found = dict(zip(*ctx.results.to_frame()[["quantity", "reproduced"]].T.values))
+    assert found["finding/monitor_sees_mistakes"] == 1
+    assert found["finding/monitor_detects"] == 0  # 1.2 false alarms a minute > 1
+    assert found["finding/correction_keeps_mistakes_out"] == 1  # 8 <= 0.25 * 32
+    assert "finding/sluggish_removed" not in found  # its rows were not written

@@ -170,7 +170,7 @@ def test_every_empty_set_is_named():
 
 def test_bootstrap_resamples_whole_sequences_as_documented():
     u, source, other = model_and_sets()
-    low, high, reps = bootstrap_similarity(u, source, other, random_state=3)
+    low, high, reps = bootstrap_similarity(u, source, other, random_state=3, block=1)
     assert reps.shape == (1000,)  # the default n_boot
     rng = np.random.default_rng(3)
     expected = []

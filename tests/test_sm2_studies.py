@@ -241,3 +241,21 @@ def test_sluggish_operations_rank_below_smooth_ones(runs):
     by_quality = scores.groupby("quality").score.median()
     assert by_quality["smooth"] > by_quality["sluggish"]
     assert scores.quality[scores.score.idxmax()] == "smooth"
+
+
+@pytest.mark.parametrize("space", ["cartesian", "velocity"])
+def test_sluggish_rows_are_recomputed_from_the_executed_operations(runs, space):
+    folder, _ = runs[space]
+    table = results(folder).reproduced
+    executed = pd.read_csv(folder / "sluggish.csv")
+    assert sorted(executed["index"]) == list(range(N_SMOKE))  # each op held out once
+    smooth = executed.raw_duration[executed.quality == "smooth"].median()
+    slow = executed[executed.quality == "sluggish"]
+    assert float(table["sluggish/duration_ratio"]) == pytest.approx(
+        slow.duration.mean() / smooth, rel=1e-12)
+    assert float(table["sluggish/raw/duration_ratio"]) == pytest.approx(
+        slow.raw_duration.mean() / smooth, rel=1e-12)
+    # an operation the executor never took over runs exactly as recorded
+    untouched = executed[~executed.simulated]
+    assert (untouched.duration == untouched.raw_duration).all()
+    assert (untouched.taken_over == 0).all()

@@ -14,6 +14,7 @@ drivers:
     hidden_units: ${scale:30,4}    # paper: 30 hidden units, 2 previous states
     prev_states: 2
 n_boot: ${scale:1000,200}
+bootstrap_block: null             # subsequences per bootstrap block; null: round(n^(1/3)), 1: independent
 figure_seconds: 60
 render_view: true
 record_stride: ${scale:5,10}

@@ -15,6 +15,7 @@ drivers:                           # as study=driving, so its cached models are 
     hidden_units: ${scale:30,4}
     prev_states: 2
 n_boot: ${scale:1000,100}
+bootstrap_block: null              # subsequences per bootstrap block; null: round(n^(1/3)), 1: independent
 n_states_grid: ${scale:[3,5,8],[3,5]}
 n_levels_grid: ${scale:[16,32,64,128],[8,16]}
 window_grid: ${scale:[8,16,32],[16,32]}

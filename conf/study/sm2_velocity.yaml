@@ -54,6 +54,7 @@ correction:                      # the skill model between operator and arm, in 
   takeover_time: 0.05            # s, minimum-jerk ramp to the reference on an alarm
   blend_time: 0.2                # s, and back to the operator on release
   max_substitution_time: 2.0     # s; a planted mistake lasts at most about 1 s
+  policy: stop                   # while flagged: Z velocity 0 (chosen on seeds 0-4); or reference
 sluggish:                        # the pace executor: takes over from a slow operator
   enabled: true
   slack: 0                       # windows past the latest calibration window at a point

@@ -12,6 +12,10 @@ input_std: 0.01            # AR(1) input x(k): standard deviation ...
 input_correlation: 0.5     # ... and lag-1 correlation, the same for every process
 subsequence: 40            # symbols per training subsequence
 n_boot: ${scale:1000,200}
+bootstrap_block: null      # subsequences per bootstrap block; null: round(n^(1/3)), 1: independent
+coverage_runs: ${scale:100,2}       # replications of the whole toy for interval coverage
+coverage_development: ${scale:50,1} # the first ones chose bootstrap_block; the rest held out
+coverage_fresh_runs: ${scale:200,6} # fresh runs a side for the sigma the interval estimates
 encoder:
   window: 16
   spectrum: power          # paper 000: power spectral coefficients

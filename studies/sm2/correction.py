@@ -51,7 +51,8 @@ def correction(study, operations, best, held_out, ctx: RunContext) -> None:
         reference = model.reference(operations, study.SPACE, study.rank_by)
         stop = Reference(reference.commands * [0.0, 1.0, 1.0], reference.states,
                          reference.progress)  # Z velocity 0 while flagged
-        references.append({"model": reference, "oracle": reference, "oracle_stop": stop})
+        references.append({"model": stop if cfg.policy == "stop" else reference,
+                           "oracle": reference, "oracle_stop": stop})
 
     def rerun(op, monitor, policy, oracle=None):
         k = held_out.fold_of[op.index]
@@ -88,7 +89,8 @@ def correction(study, operations, best, held_out, ctx: RunContext) -> None:
     table = pd.DataFrame(rows)
     with atomic_path(ctx.output_dir / "correction.csv") as tmp:
         table.to_csv(tmp, index=False)
-    _rows(table, closed_loop.outcome(sm2.replay_operation(operations[best])), best, ctx)
+    _rows(table, closed_loop.outcome(sm2.replay_operation(operations[best])), best,
+          cfg.policy, ctx)
     ctx.save_figure(_plot(*shown[0], window, hop, study.SPACE), "correction_example.png")
     _record(*shown[0], window, hop, ctx)
 
@@ -107,11 +109,11 @@ def _pooled_rms(table, which):
     return float(np.sqrt((table[f"{which}_rms_jerk"] ** 2 * weights).sum() / weights.sum()))
 
 
-def _rows(t, replay, best, ctx):
+def _rows(t, replay, best, policy, ctx):
     n, add = len(t), ctx.results.add
     planted = int(t["raw_mistakes"].sum())
     how = (f"{n} operations, each with the skill model and label-free monitor of the fold "
-           f"that held it out between operator and arm")
+           f"that held it out between operator and arm (policy: {policy})")
     add("correction/success_rate", float(t["corrected_success"].mean()),
         note=f"ORU unscrewed and lifted >= {closed_loop.SUCCESS_LIFT:g} of the planned lift; "
              f"{how}; {int(t['timed_out'].sum())} timed out")
@@ -136,12 +138,12 @@ def _rows(t, replay, best, ctx):
     add("correction/raw/mistakes_executed", int(t["raw_mistakes_executed"].sum()),
         note=f"of {planted} planted: all reach the arm without correction")
     m = t[t["quality"] == "mistaken"]
-    for name, policy in (("oracle", "the fold's most likely training operation's commands"),
-                         ("oracle_stop", "Z velocity 0 (the arm stopped)")):
+    for name, given in (("oracle", "the fold's most likely training operation's commands"),
+                        ("oracle_stop", "Z velocity 0 (the arm stopped)")):
         if not len(m):
             break
         how = f"the {len(m)} mistaken operations, the planted mistakes as the monitor " \
-              f"(an oracle), {policy} while flagged"
+              f"(an oracle), {given} while flagged"
         add(f"correction/{name}/mistakes_executed", int(m[f"{name}_mistakes_executed"].sum()),
             note=f"of {int(m[f'{name}_mistakes'].sum())} planted; {how}; mean share passed "
                  f"{m[f'{name}_executed_share'].mean():.2f}")

@@ -13,6 +13,8 @@ from hmmskill.worlds.sm2 import closed_loop
 from ..config import EncoderConfig, HMMConfig, check_model, require, require_positive
 
 RANK_BY = ("total", "per_symbol")
+#: What the corrector gives the arm while its monitor flags (`CorrectionConfig.policy`).
+POLICIES = ("reference", "stop")
 #: The signal each space's HMM learns, as a (T, d) array of one operation.
 SIGNALS = {
     "cartesian": lambda op: op.z[:, None],
@@ -119,9 +121,13 @@ class CorrectionConfig:
     of the operator in a row that end a substitution (2 = a whole window after it).
     takeover_time, blend_time: seconds over which the command passes to the reference on
     an alarm, and back to the operator on release (minimum-jerk ramps; 0: at once).
-    max_substitution_time: the longest substitution in seconds (0: no limit)."""
+    max_substitution_time: the longest substitution in seconds (0: no limit).
+    policy: what the arm gets while the monitor flags: "reference" (the fold's most
+    likely training operation's Z velocity from the aligned point of the task) or
+    "stop" (Z velocity 0: the mistaken command is refused and nothing else is done)."""
 
     enabled: bool = False
+    policy: str = "stop"
     n_operations: Optional[int] = None
     release_windows: int = 2
     takeover_time: float = 0.0
@@ -129,6 +135,8 @@ class CorrectionConfig:
     max_substitution_time: float = 0.0
 
     def check(self, n_operations: int, space: str) -> None:
+        require(self.policy in POLICIES, "study.correction.policy", self.policy,
+                f"one of {POLICIES}")
         if self.enabled:
             require(space in closed_loop.SPACES, "study.correction.enabled", self.enabled,
                     f"false in the {space} space (correction runs in {tuple(closed_loop.SPACES)})")

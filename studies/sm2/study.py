@@ -14,6 +14,7 @@ from .data import data_rows, load_operations
 from .detection import monitor
 from .figures import typical_plot
 from .folds import stratified_folds
+from .goals import goals
 from .online import online
 from .ranking import ranking_results, write_scores
 from .replay import selection
@@ -83,3 +84,4 @@ def run(study: Sm2Study, ctx: RunContext) -> None:
     selection(study, hmm, encoder, symbols, operations, best, worst, held_out, ctx)
     correction(study, operations, best, held_out, ctx)
     sluggish(study, operations, held_out, ctx)
+    goals(ctx)
