@@ -79,6 +79,69 @@ def similarity_matrix(
     return table
 
 
+def _default_block(n_units: int) -> int:
+    """``round(n ** (1/3))``, at least 1: the order of the block length that makes the
+    moving-block bootstrap's error in a variance smallest (Hall, Horowitz and Jing 1995)."""
+    return max(1, round(n_units ** (1 / 3)))
+
+
+def bootstrap_log_per_symbol(
+    loglik: np.ndarray,
+    lengths: np.ndarray,
+    n_boot: int = 1000,
+    block: int | None = None,
+    groups: np.ndarray | None = None,
+    random_state=None,
+    name: str = "groups",
+) -> np.ndarray:
+    """Moving-block bootstrap replicates of the pooled log of Eq. 6 of paper 000,
+    ``sum(loglik) / sum(lengths)`` (natural log), over pieces: shape ``(n_boot,)``.
+
+    The units resampled are the pieces in the order given, or whole recordings when
+    ``groups`` labels each piece's recording (a recording's log-likelihoods and lengths
+    are summed first). A replicate joins ``ceil(n / block)`` blocks of ``block``
+    consecutive units, each block's start drawn uniformly from the ``n - block + 1``
+    possible, and keeps the first ``n`` units (Kuensch 1989): dependence shorter than a
+    block survives the resampling, where independent draws would break it and give too
+    narrow an interval. ``block=1`` is the independent bootstrap, drawing exactly
+    ``rng.integers(0, n, (n_boot, n))``; a block of ``n`` units or more makes every
+    replicate the whole set. ``None`` (the default): ``round(n ** (1/3))`` pieces, or 1
+    recording when ``groups`` is given (recordings are taken as independent). ``name``
+    names ``groups`` in errors.
+
+    Why ``n ** (1/3)``: a block must grow with ``n`` for the interval to hold under
+    dependence, and slower than ``n`` for there to be blocks to draw; ``n ** (1/3)`` is
+    the order that minimizes the error of the block bootstrap's variance (Hall, Horowitz
+    and Jing 1995), and a rule in ``n`` carries over between the studies' very different
+    piece counts where a fixed number would not. It was chosen over fixed blocks and
+    independent pieces on the development replications of ``study=toy``'s coverage rows
+    only, not on its held-out ones.
+    """
+    if not is_int(n_boot) or n_boot < 1:
+        raise ValueError(f"n_boot must be an int >= 1, got {n_boot!r}")
+    if block is not None and (not is_int(block) or block < 1):
+        raise ValueError(f"block must be an int >= 1 or None, got {block!r}")
+    loglik, lengths = np.asarray(loglik, dtype=float), np.asarray(lengths, dtype=float)
+    if loglik.ndim != 1 or len(loglik) == 0 or lengths.shape != loglik.shape:
+        raise ValueError(f"loglik and lengths must be non-empty 1-d arrays of one shape, "
+                         f"got {loglik.shape} and {lengths.shape}")
+    if groups is not None:
+        groups = np.asarray(groups)
+        if groups.shape != loglik.shape:
+            raise ValueError(f"{name} must label each of the {len(loglik)} pieces, got "
+                             f"shape {groups.shape}")
+        labels = np.unique(groups, return_inverse=True)[1].ravel()
+        loglik, lengths = np.bincount(labels, loglik), np.bincount(labels, lengths)
+    n = len(loglik)
+    if block is None:
+        block = 1 if groups is not None else _default_block(n)
+    block = min(block, n)
+    rng = np.random.default_rng(random_state)
+    starts = rng.integers(0, n - block + 1, size=(n_boot, -(-n // block)))
+    idx = (starts[:, :, None] + np.arange(block)).reshape(n_boot, -1)[:, :n]
+    return loglik[idx].sum(axis=1) / lengths[idx].sum(axis=1)
+
+
 def bootstrap_similarity(
     hmm_u: DiscreteHMM,
     source_sequences: Sequence[np.ndarray],
@@ -86,27 +149,33 @@ def bootstrap_similarity(
     n_boot: int = 1000,
     confidence: float = 0.95,
     random_state=None,
+    block: int | None = None,
+    source_groups: np.ndarray | None = None,
+    other_groups: np.ndarray | None = None,
 ) -> tuple[float, float, np.ndarray]:
-    """Percentile bootstrap interval of sigma, resampling whole subsequences.
+    """Percentile bootstrap interval of sigma (Eq. 7 of paper 000), resampling blocks of
+    consecutive subsequences, or whole recordings.
 
-    Both sets are resampled with replacement; the HMM stays fixed (the interval covers
-    the sampling of the compared data, not of training). Each sequence is scored once,
-    so a replicate costs only sums. Returns ``(low, high, replicates)``.
+    Both sets are resampled (``bootstrap_log_per_symbol``); the HMM stays fixed (the
+    interval covers the sampling of the compared data, not of training). Consecutive
+    pieces of one recording are dependent, so they are drawn in blocks of ``block``
+    (default ``round(n ** (1/3))`` of a set's ``n`` pieces; 1: the pieces as
+    independent), or, when ``source_groups`` / ``other_groups`` label each piece's
+    recording, as whole recordings (in blocks of ``block`` recordings, default 1). Each
+    sequence is scored once, so a replicate costs only sums. Returns
+    ``(low, high, replicates)``.
     """
     if not 0 < confidence < 1:
         raise ValueError(f"confidence must be in (0, 1), got {confidence!r}")
-    if not is_int(n_boot) or n_boot < 1:
-        raise ValueError(f"n_boot must be an int >= 1, got {n_boot!r}")
     rng = np.random.default_rng(random_state)
 
-    def replicate_logs(seqs, name):
-        loglik = hmm_u.score_many(seqs, name=name)
-        lengths = np.array([len(s) for s in seqs], dtype=float)
-        idx = rng.integers(0, len(seqs), size=(n_boot, len(seqs)))
-        return loglik[idx].sum(axis=1) / lengths[idx].sum(axis=1)
+    def replicate_logs(seqs, name, groups):
+        return bootstrap_log_per_symbol(hmm_u.score_many(seqs, name=name),
+                                        [len(s) for s in seqs], n_boot, block, groups,
+                                        rng, f"{name.removesuffix('sequences')}groups")
 
-    source = replicate_logs(source_sequences, "source_sequences")
-    other = replicate_logs(other_sequences, "other_sequences")
+    source = replicate_logs(source_sequences, "source_sequences", source_groups)
+    other = replicate_logs(other_sequences, "other_sequences", other_groups)
     replicates = np.exp(other - source)
     alpha = (1 - confidence) / 2
     low, high = np.quantile(replicates, [alpha, 1 - alpha])
