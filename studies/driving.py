@@ -144,11 +144,16 @@ def _report_table2(study, table, hmms, pieces, ctx: RunContext) -> None:
                             note=f"95% bootstrap CI [{low:.3f}, {high:.3f}] (resampling "
                                  f"{study.subsequence}-symbol subsequences in blocks of "
                                  f"{block_text(study.bootstrap_block)}, HMM fixed)")
+    symmetric = {}
     for a, b in (("oliver", "oliver_model"), ("stan", "stan_model"), ("oliver", "stan"),
                  ("oliver_model", "stan_model")):
-        value = symmetric_similarity(hmms[a], hmms[b], pieces[a], pieces[b])
+        symmetric[a, b] = value = symmetric_similarity(hmms[a], hmms[b], pieces[a], pieces[b])
         ctx.results.add(f"symmetric/{a}/{b}", value,
                         note="sqrt(P_VU P_UV / (P_UU P_VV)), an HMM trained on each drive")
+    ctx.results.add("finding/calm_model_closer_than_sharp/symmetric",
+                    int(symmetric["stan", "stan_model"] > symmetric["oliver", "oliver_model"]),
+                    paper=1, note="the third finding by the symmetric sigma: "
+                                  "symmetric(Stan, his model) > symmetric(Oliver, his model)")
 
 
 def _report_drives(study, drives, models, symbols, encoder, ctx: RunContext) -> None:

@@ -54,8 +54,8 @@ class ToyStudy:
     subsequence: int = 40
     n_boot: int = 1000
     bootstrap_block: Optional[int] = None
-    coverage_runs: int = 100
-    coverage_development: int = 50
+    coverage_runs: int = 0
+    coverage_development: int = 0
     coverage_fresh_runs: int = 200
     encoder: EncoderConfig = field(default_factory=lambda: EncoderConfig(n_levels=32))
     hmm: HMMConfig = field(default_factory=HMMConfig)
@@ -65,6 +65,8 @@ class ToyStudy:
         require_positive("study", self, "fig1_steps", "n_runs", "run_steps", "input_std",
                          "subsequence", "n_boot", "coverage_fresh_runs")
         check_block("study.bootstrap_block", self.bootstrap_block)
+        require(self.coverage_runs >= 0, "study.coverage_runs", self.coverage_runs,
+                ">= 0 (0: no coverage measurement)")
         require(0 <= self.coverage_development <= self.coverage_runs,
                 "study.coverage_development", self.coverage_development,
                 f"in [0, study.coverage_runs={self.coverage_runs}]")
@@ -89,7 +91,8 @@ def run(study: ToyStudy, ctx: RunContext) -> None:
     _table1(ctx)
     _figure1(study, ctx)
     _stochastic_similarity(study, ctx)
-    _coverage(study, ctx)
+    if study.coverage_runs:
+        _coverage(study, ctx)
 
 
 def _table1(ctx: RunContext) -> None:

@@ -61,6 +61,11 @@ def test_table2_has_unit_diagonal_and_smaller_cross_terms(smoke_run):
     for q in ("symbols/oliver", "rms/stan_model/delta", "offroad/oliver_model",
               "symmetric/oliver/stan", "finding/styles_far_apart"):
         assert q in rows.index
+    # the third finding by the symmetric form, recomputed from its two rows
+    assert value("finding/calm_model_closer_than_sharp/symmetric") == int(
+        value("symmetric/stan/stan_model") > value("symmetric/oliver/oliver_model"))
+    assert value("finding/calm_model_closer_than_sharp") == int(
+        value("sigma/stan_model/stan") > value("sigma/oliver_model/oliver"))
 
 
 def test_figures_and_recording(smoke_run):

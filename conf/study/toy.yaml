@@ -13,8 +13,9 @@ input_correlation: 0.5     # ... and lag-1 correlation, the same for every proce
 subsequence: 40            # symbols per training subsequence
 n_boot: ${scale:1000,200}
 bootstrap_block: null      # subsequences per bootstrap block; null: round(n^(1/3)), 1: independent
-coverage_runs: ${scale:100,2}       # replications of the whole toy for interval coverage
-coverage_development: ${scale:50,1} # the first ones chose bootstrap_block; the rest held out
+coverage_runs: ${scale:0,2}         # replications of the whole toy for interval coverage
+                                    # (0: off; README: 100 of them, about 10-15 min)
+coverage_development: ${scale:0,1}  # the first ones chose bootstrap_block; the rest held out
 coverage_fresh_runs: ${scale:200,6} # fresh runs a side for the sigma the interval estimates
 encoder:
   window: 16
