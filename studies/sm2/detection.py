@@ -151,12 +151,17 @@ def monitor(study: Sm2Study, operations, folds, ctx) -> HeldOut:
         for name, (_, scored) in measured.items():
             mean_rows(f"monitor/{label}/{name}", scored, f"{spectrum} windows, {n_levels} "
                       f"codewords, {name} score, {how(study)}", ctx)
+        baseline = _baseline(study, operations, models)
+        mean_rows(f"monitor/{label}/baseline", baseline, f"no HMM: Mahalanobis distance of "
+                  f"each {spectrum} window from the calibration windows; {how(study)}", ctx)
         if label == cfg.encoding:
             kept = models, *measured[cfg.detector]
             mean_rows("monitor", kept[2], f"the kept monitor: {spectrum} windows, "
                        f"{cfg.detector} score, {how(study)} (goal: AUC >= 0.9, detection "
                        f">= 0.8 at <= 1 false alarm a minute)", ctx)
-            _baseline(study, operations, models, ctx)
+            mean_rows("monitor/baseline", baseline, f"no HMM: Mahalanobis distance of each "
+                      f"{spectrum} window (the kept encoding's) from the calibration "
+                      f"windows; {how(study)}", ctx)
     models, detectors, _ = kept
     held_out = _held_out(models, detectors, len(operations))
     _false_alarms_by_quality(study, operations, held_out, ctx)
@@ -186,8 +191,9 @@ def _false_alarms_by_quality(study, operations, held_out, ctx):
                              f"fold that held it out")
 
 
-def _baseline(study, operations, models, ctx):
-    """The Mahalanobis distance of the kept encoding's window features, same folds."""
+def _baseline(study, operations, models) -> list[dict]:
+    """The Mahalanobis distance of the fold encoders' window features, fitted and
+    thresholded on each fold's calibration operations, scored on its held-out ones."""
     window, hop = study.encoder.window, study.encoder.hop or study.encoder.window // 2
     tolerance = round(study.monitor.tolerance * operations[0].sample_rate)
     signals = [SIGNALS[study.SPACE](op) for op in operations]
@@ -200,8 +206,7 @@ def _baseline(study, operations, models, ctx):
         scored.append(score_fold([baseline.statistics(features[i]) for i in m.test],
                                  baseline.threshold_, [operations[i] for i in m.test],
                                  window, hop, tolerance))
-    mean_rows("monitor/baseline", scored, f"no HMM: Mahalanobis distance of each "
-               f"{study.monitor.encoding} window from the calibration windows; {how(study)}", ctx)
+    return scored
 
 
 def _held_out(models, detectors, n: int) -> HeldOut:
