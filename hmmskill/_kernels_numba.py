@@ -53,6 +53,7 @@ from numba import types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
+from . import _kernels
 from .io.atomic import write_text
 
 #: Parts the parallel kernels split the sequences into (fixed, for reproducible sums).
@@ -427,6 +428,16 @@ def posteriors(emissions, symbols, startprob, trans, lengths, parallel: bool = F
     if work is None or work.shape != (T, N) or work.dtype != np.float64:
         work = np.empty((T, N))
     kernel(*args, *extra, work, keep_gamma, gamma, *parts, loglik)
+    failed = ~np.isfinite(loglik)
+    if failed.any() and np.isfinite(module.loglik_serial(*args)[failed]).any():
+        # A sequence that the forward pass scores but whose backward step normalizer fell
+        # under GMIN: the lazily scaled vectors keep 1e-50 of their sum less range than
+        # per-step scaling, and a posterior that rests on a state the forward mass has
+        # (nearly) left can sink below it (a 7-stream model on floors, measured). The
+        # failed sequence has already added part of its counts, so the whole batch is
+        # redone with the numpy kernels, which normalize every step.
+        return _kernels.posteriors(emissions, symbols, startprob, trans, lengths,
+                                   keep_gamma=keep_gamma)
     counts = emit.sum(axis=0)
     return (loglik, gamma if keep_gamma else None, A * xi.sum(axis=0), start.sum(axis=0),
             [counts[r, :B.shape[1]].T.copy() for r, B in enumerate(emissions)])

@@ -213,3 +213,28 @@ def test_fit_validates_its_input_once_whatever_the_number_of_iterations(monkeypa
     seqs = [np.random.default_rng(0).integers(0, 6, 200) for _ in range(3)]
     DiscreteHMM(3, 6, random_state=0, n_iter=8, tol=None).fit(seqs)
     assert calls == ["_validated", "_check_params"]
+
+
+def test_compiled_posteriors_fall_back_where_lazy_scaling_loses_the_overlap():
+    """A 7-stream, 64-level Bakis model on floors (met fitting a fold of the SM^2 joint
+    study, seed 5): the forward pass scores the sequence, but with vectors scaled only
+    when their sum leaves 1e-50 .. 1e50 the backward step normalizer fell under GMIN
+    and the fit stopped with 'probability zero'. The compiled backend must give the
+    numpy kernels' posteriors."""
+    from pathlib import Path
+
+    from hmmskill.hmm import DiscreteHMM
+
+    case = np.load(Path(__file__).parent / "data" / "lazy_scaling_underflow.npz")
+    models = {}
+    for backend in ("numba", "numpy"):
+        hmm = DiscreteHMM(5, [64] * 7, "bakis", 2, backend=backend)
+        hmm.startprob_, hmm.transmat_ = case["start"], case["trans"]
+        hmm.emissionprob_ = [case[f"arr_{r}"] for r in range(7)]
+        models[backend] = hmm
+    seq = case["seq"]
+    numba, numpy = (models[b].predict_proba([seq]) for b in ("numba", "numpy"))
+    np.testing.assert_allclose(numba, numpy, rtol=1e-9, atol=1e-12)
+    fitted = {b: m.fit([seq], n_iter=1, floor=1e-4, init=False) for b, m in models.items()}
+    np.testing.assert_allclose(fitted["numba"].transmat_, fitted["numpy"].transmat_,
+                               rtol=1e-9)
