@@ -148,6 +148,25 @@ def budget_threshold(statistics, minutes: float, alarms_per_minute: float) -> fl
     return float(candidates[np.argmax(ok)]) if ok.any() else float(cur.max())
 
 
+def _check_alarm(alarm: str, drift: float, alarms_per_minute: float) -> None:
+    """The alarm settings both monitors share, checked with the offending value named."""
+    if alarm not in ALARMS:
+        raise ValueError(f"alarm must be one of {ALARMS}, got {alarm!r}")
+    if not drift >= 0:
+        raise ValueError(f"drift must be >= 0, got {drift!r}")
+    if not alarms_per_minute > 0:
+        raise ValueError(f"alarms_per_minute must be > 0, got {alarms_per_minute!r}")
+
+
+def _calibrate(monitor, raw, minutes: float):
+    """A monitor's normalization (``centre_``, ``scale_``) and budget threshold from its
+    raw scores of normal sequences lasting ``minutes``; returns the monitor."""
+    monitor.centre_, monitor.scale_ = _robust_scale(np.concatenate(raw))
+    monitor.threshold_ = budget_threshold([monitor._statistic(r) for r in raw], minutes,
+                                          monitor.alarms_per_minute)
+    return monitor
+
+
 def cusum(z: np.ndarray, drift: float) -> np.ndarray:
     """One-sided CUSUM ``g_t = max(0, g_{t-1} + z_t - drift)``, g_{-1} = 0."""
     out, g = np.empty(len(z)), 0.0
@@ -181,12 +200,7 @@ class MistakeMonitor:
                  max_substates: int = 8, random_state: int | None = 0):
         if detector not in DETECTORS:
             raise ValueError(f"detector must be one of {DETECTORS}, got {detector!r}")
-        if alarm not in ALARMS:
-            raise ValueError(f"alarm must be one of {ALARMS}, got {alarm!r}")
-        if not drift >= 0:
-            raise ValueError(f"drift must be >= 0, got {drift!r}")
-        if not alarms_per_minute > 0:
-            raise ValueError(f"alarms_per_minute must be > 0, got {alarms_per_minute!r}")
+        _check_alarm(alarm, drift, alarms_per_minute)
         if background_states < 1 or max_substates < 1:
             raise ValueError("background_states and max_substates must be >= 1, got "
                              f"{background_states!r} and {max_substates!r}")
@@ -220,11 +234,7 @@ class MistakeMonitor:
             spread = (gamma * (logb - self.state_mean_) ** 2).sum(axis=0)
             self.state_sd_ = np.sqrt(spread / np.maximum(weight, 1e-12))
             self.state_sd_[~(self.state_sd_ > 0)] = 1.0
-        raw = [self._raw(s) for s in sequences]
-        self.centre_, self.scale_ = _robust_scale(np.concatenate(raw))
-        self.threshold_ = budget_threshold([self._statistic(r) for r in raw], minutes,
-                                           self.alarms_per_minute)
-        return self
+        return _calibrate(self, [self._raw(s) for s in sequences], minutes)
 
     def _raw(self, sequence) -> np.ndarray:
         predicted, increments, E = self.model_.forward_filter(sequence)
@@ -273,12 +283,7 @@ class MahalanobisMonitor:
 
     def __init__(self, alarm: str = "cusum", drift: float = 1.0,
                  alarms_per_minute: float = 1.0, ridge: float = 1e-3):
-        if alarm not in ALARMS:
-            raise ValueError(f"alarm must be one of {ALARMS}, got {alarm!r}")
-        if not drift >= 0:
-            raise ValueError(f"drift must be >= 0, got {drift!r}")
-        if not alarms_per_minute > 0:
-            raise ValueError(f"alarms_per_minute must be > 0, got {alarms_per_minute!r}")
+        _check_alarm(alarm, drift, alarms_per_minute)
         if not ridge > 0:
             raise ValueError(f"ridge must be > 0, got {ridge!r}")
         self.alarm, self.drift = alarm, drift
@@ -298,11 +303,7 @@ class MahalanobisMonitor:
         cov = np.atleast_2d(np.cov(pooled, rowvar=False))
         shrink = self.ridge * max(float(np.trace(cov)) / len(cov), 1e-12)
         self.cholesky_ = cho_factor(cov + shrink * np.eye(len(cov)))
-        raw = [self._raw(f) for f in features]
-        self.centre_, self.scale_ = _robust_scale(np.concatenate(raw))
-        self.threshold_ = budget_threshold([self._statistic(r) for r in raw], minutes,
-                                           self.alarms_per_minute)
-        return self
+        return _calibrate(self, [self._raw(f) for f in features], minutes)
 
     def _raw(self, features) -> np.ndarray:
         gap = np.asarray(features, dtype=float) - self.mean_

@@ -6,8 +6,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from hmmskill.correction import Reference
-from hmmskill.hmm import DiscreteHMM
 from hmmskill.pace import PaceExecutor
+from test_monitor import task_hmm  # three phases in order, two symbols of six each
 
 WINDOW = HOP = 2
 
@@ -19,17 +19,6 @@ class Encoder:
 
     def transform(self, x):
         return np.array([int(round(np.asarray(x)[-1, 0]))])
-
-
-def task_hmm() -> DiscreteHMM:
-    """Three phases in order, each with its own two symbols of six."""
-    hmm = DiscreteHMM(3, 6, "bakis", max_jump=1)
-    hmm.startprob_ = np.array([1.0, 0.0, 0.0])
-    hmm.transmat_ = np.array([[0.9, 0.1, 0.0], [0.0, 0.9, 0.1], [0.0, 0.0, 1.0]])
-    hmm.emissionprob_ = [np.array([[0.5, 0.49, 0.005, 0.003, 0.001, 0.001],
-                                   [0.003, 0.001, 0.5, 0.49, 0.005, 0.001],
-                                   [0.001, 0.005, 0.003, 0.001, 0.49, 0.5]])]
-    return hmm
 
 
 def operation(lengths, rng):
