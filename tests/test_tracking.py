@@ -17,6 +17,7 @@ from scipy import stats
 from studies import runfolder
 from studies.config import register
 from studies.report import write_report
+from studies.sm2.goals import GOALS
 from studies.summary import COLUMNS
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -92,7 +93,9 @@ def test_summary_has_a_row_per_group_and_quantity(sweep):
     # 0/1 rows say in how many runs they hold; no other row does
     binary = summary["quantity"].str.contains("/order_") | summary["quantity"].str.startswith(
         "finding/")
-    assert binary.sum() == 2
+    # the toy's two, and sm2_cartesian's paper-001 goals (studies.sm2.goals)
+    assert binary.sum() == 2 + len(GOALS)
+    assert {f"finding/{g}" for g in GOALS} <= set(summary.loc[binary, "quantity"])
     assert summary.loc[binary, "holds"].str.fullmatch(r"[0-3]/3").all()
     assert (summary.loc[~binary, "holds"] == "").all()
     # the paper's value once, not once per run
