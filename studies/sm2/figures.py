@@ -36,9 +36,12 @@ def monitor_curve_plot(curves, space: str):
     for name, curve in curves.items():
         budget, hit, false = (np.array(c, dtype=float) for c in zip(*curve))
         ax.plot(false, hit, "o-", label=name)
+        points = {}  # budgets that end on one point (a saturated threshold) share a label
         for b, x, y in zip(budget, false, hit):
             if np.isfinite(x) and np.isfinite(y):
-                label_point(ax, f"{b:g}", (x, y), fontsize=6, offset=4)
+                points.setdefault((x, y), []).append(f"{b:g}")
+        for (x, y), budgets in points.items():
+            label_point(ax, ", ".join(budgets), (x, y), fontsize=6, offset=4)
     ax.axvline(1.0, color="0.6", lw=0.8, ls=":")
     ax.axhline(0.8, color="0.6", lw=0.8, ls=":", label="goal (>= 0.8 at <= 1/min)")
     ax.set_xlabel("false alarms per minute")
@@ -46,7 +49,8 @@ def monitor_curve_plot(curves, space: str):
     ax.set_ylim(-0.05, 1.05)
     ax.margins(x=0.08)
     ax.legend(fontsize=7)
-    ax.set_title(f"Mistake monitors ({space}): alarm budget (alarms/min) swept")
+    ax.set_title(f"Mistake monitors ({space}, held-out folds): alarm budget (alarms/min) "
+                 f"swept", fontsize=10)
     return fig
 
 
