@@ -39,7 +39,7 @@ def correction(study, operations, best, held_out, ctx: RunContext) -> None:
     cfg = study.correction
     if not cfg.enabled:
         return
-    window, hop = study.encoder.window, study.encoder.hop or study.encoder.window // 2
+    window, hop = study.window_hop
     fs = operations[0].sample_rate
     settings = {"release_windows": cfg.release_windows,
                 "takeover": int(round(cfg.takeover_time * fs)),

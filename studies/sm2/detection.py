@@ -24,7 +24,7 @@ ROWS = ("window_auc", "detection_rate", "false_alarms_per_minute", "detection_de
 class HeldOut:
     """The kept monitor, each operation scored by the fold that held it out: `models`
     and `detectors` per fold, `fold_of` each operation's fold, `statistics` and
-    `flags` per operation, `threshold` per operation (its fold's)."""
+    `flags` per operation, `thresholds` per operation (its fold's)."""
 
     models: list[FoldModel]
     detectors: list
@@ -56,10 +56,10 @@ def minutes_outside(op, tolerance: int) -> float:
 
 def score_fold(statistics, threshold, operations, window: int, hop: int,
                tolerance: int) -> dict:
-    """One monitor (its threshold, or one per operation) on held-out operations: window AUC (windows ending within
-    the tolerance after an onset against the rest), detection per planted onset (an
-    alarm within the tolerance after it), delays, and false alarms (alarms detecting no
-    onset) per minute outside the tolerances."""
+    """One monitor (its threshold, or one per operation) on held-out operations: window
+    AUC (windows ending within the tolerance after an onset against the rest),
+    detection per planted onset (an alarm within the tolerance after it), delays, and
+    false alarms (alarms detecting no onset) per minute outside the tolerances."""
     hits, delays, false, near = [], [], 0, []
     thresholds = np.broadcast_to(threshold, (len(operations),))
     for op, stat, level in zip(operations, statistics, thresholds):
@@ -79,11 +79,6 @@ def score_fold(statistics, threshold, operations, window: int, hop: int,
                                   if delays else np.nan),
             "hits": int(np.sum(hits)), "onsets": len(hits), "false": false,
             "minutes": minutes}
-
-
-def _calibrate(monitor, calibration, operations, model: FoldModel):
-    minutes = sum(operations[i].duration for i in model.calibration) / 60
-    return monitor.fit(model.hmm, calibration, minutes)
 
 
 def mean_rows(name: str, folds: list[dict], what: str, ctx) -> None:
@@ -111,8 +106,8 @@ def measure(study: Sm2Study, operations, folds, spectrum: str, n_levels: int, na
     held-out operations: (models, {name: (per fold: the fitted detector and its
     held-out statistics), [score_fold per fold]})."""
     cfg = study.monitor
-    window, hop = study.encoder.window, study.encoder.hop or study.encoder.window // 2
-    tolerance = round(cfg.tolerance * operations[0].sample_rate)
+    window, hop = study.window_hop
+    tolerance = study.tolerance_samples(operations[0].sample_rate)
     signals = [SIGNALS[study.SPACE](op) for op in operations]
     models = models or fit_folds(study, operations, spectrum, n_levels,
                                  ctx.seed_for("sm2/encoder"), ctx.seed_for("sm2/hmm"), folds)
@@ -166,7 +161,7 @@ def monitor(study: Sm2Study, operations, folds, ctx) -> HeldOut:
     held_out = _held_out(models, detectors, len(operations))
     _false_alarms_by_quality(study, operations, held_out, ctx)
     _curves(study, operations, models, held_out, ctx)
-    window, hop = study.encoder.window, study.encoder.hop or study.encoder.window // 2
+    window, hop = study.window_hop
     ctx.save_figure(monitor_example_plot(operations, held_out.statistics, held_out.flags,
                                          held_out.thresholds, window, hop, study.SPACE,
                                          f"{cfg.encoding}, {cfg.detector}"),
@@ -177,8 +172,8 @@ def monitor(study: Sm2Study, operations, folds, ctx) -> HeldOut:
 def _false_alarms_by_quality(study, operations, held_out, ctx):
     """The kept monitor's false alarms per minute on each quality's held-out operations:
     a threshold set on smooth ones meets sluggish motion as something it never saw."""
-    window, hop = study.encoder.window, study.encoder.hop or study.encoder.window // 2
-    tolerance = round(study.monitor.tolerance * operations[0].sample_rate)
+    window, hop = study.window_hop
+    tolerance = study.tolerance_samples(operations[0].sample_rate)
     for quality in dict.fromkeys(op.quality for op in operations):
         chosen = [i for i, op in enumerate(operations) if op.quality == quality]
         scored = score_fold([held_out.statistics[i] for i in chosen],
@@ -194,8 +189,8 @@ def _false_alarms_by_quality(study, operations, held_out, ctx):
 def _baseline(study, operations, models) -> list[dict]:
     """The Mahalanobis distance of the fold encoders' window features, fitted and
     thresholded on each fold's calibration operations, scored on its held-out ones."""
-    window, hop = study.encoder.window, study.encoder.hop or study.encoder.window // 2
-    tolerance = round(study.monitor.tolerance * operations[0].sample_rate)
+    window, hop = study.window_hop
+    tolerance = study.tolerance_samples(operations[0].sample_rate)
     signals = [SIGNALS[study.SPACE](op) for op in operations]
     scored = []
     for m in models:
@@ -222,8 +217,8 @@ def _held_out(models, detectors, n: int) -> HeldOut:
 def _curves(study, operations, models, held_out, ctx):
     """The kept monitor's operating curve as the calibration budget moves (per fold)."""
     cfg = study.monitor
-    window, hop = study.encoder.window, study.encoder.hop or study.encoder.window // 2
-    tolerance = round(cfg.tolerance * operations[0].sample_rate)
+    window, hop = study.window_hop
+    tolerance = study.tolerance_samples(operations[0].sample_rate)
     curve = []
     for budget in cfg.curve_budgets:
         scored = []

@@ -240,6 +240,15 @@ class Sm2Study:
         except ValueError as exc:
             raise ValueError(f"study.quality_mix: {exc}") from exc
 
+    @property
+    def window_hop(self) -> tuple[int, int]:
+        """The encoder's window and hop in samples (the hop defaults to half the window)."""
+        return self.encoder.window, self.encoder.hop or self.encoder.window // 2
+
+    def tolerance_samples(self, sample_rate: float) -> int:
+        """`study.monitor.tolerance` in samples."""
+        return round(self.monitor.tolerance * sample_rate)
+
     def operator_params(self) -> sm2.OperatorParams:
         return sm2.OperatorParams(quality_mix=tuple(float(p) for p in self.quality_mix))
 

@@ -72,7 +72,7 @@ def sluggish(study, operations, held_out, ctx) -> None:
     cfg = study.sluggish
     if not cfg.enabled:
         return
-    window, hop = study.encoder.window, study.encoder.hop or study.encoder.window // 2
+    window, hop = study.window_hop
     signal = SIGNALS[study.SPACE]
     tables = []
     for m in progress(held_out.models, desc="sluggish", unit="fold"):
