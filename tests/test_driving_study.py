@@ -18,6 +18,7 @@ from hmmskill.io.recording import (
     read_series,
 )
 from hmmskill.worlds.driving import DriveLog, Road, RoadSpec, drive, make_driver
+from studies.driving_data import SOUND_DEPARTURES, SOUND_SPEED_RATIO
 
 
 def run_app(*args, cwd):
@@ -158,12 +159,12 @@ def test_speed_ratio_rows_compare_each_model_with_its_driver_on_the_same_road(sm
         note = rows.loc[f"closed_loop/speed_ratio/{name}_model", "note"]
         model_speed, driver_speed = (float(v) for v in
                                      re.findall(r"([\d.]+) m/s", note))
-        assert 0 < ratio < 2
         assert ratio == pytest.approx(model_speed / driver_speed, abs=0.01)
         departures = int(rows.loc[f"offroad/{name}_model", "reproduced"])
         sound = int(rows.loc[f"finding/{name}_model_sound", "reproduced"])
-        # <= 2 departures per 10 minutes: none in the smoke scale's 1-minute drive
-        assert sound == int(ratio >= 0.8 and departures == 0)
+        # the finding from its two rows: the documented bounds, on the smoke's 1-min drive
+        assert sound == int(ratio >= SOUND_SPEED_RATIO
+                            and departures * 10 / 1.0 <= SOUND_DEPARTURES)
     log = (smoke_run / "study.log").read_text()
     assert "demonstrations done" in log  # the models trained on the perturbed drives
 
@@ -193,13 +194,24 @@ def test_model_selection_correlates_every_measure_with_fidelity(tmp_path):
     labels = {q.split("/")[1] + "/" + q.split("/")[2] for q in rows.index
               if q.startswith("candidate/")}
     assert len(labels) == 8  # 2 drivers x 2 previous-state sizes x 2 unit counts
-    for measure in ("sigma", "symmetric", "train_rms"):
-        assert -1 <= float(rows.loc[f"spearman/{measure}", "reproduced"]) <= 1
+    from scipy.stats import spearmanr
+
+    from studies.model_selection import MEASURES
+
+    value = lambda q: float(rows.loc[q, "reproduced"])  # noqa: E731
+    for measure, sign in MEASURES.items():
+        per_driver = []
         for name in ("oliver", "stan"):
-            assert rows.loc[f"pick/{name}/{measure}", "reproduced"] in labels
-    for label in labels:
-        assert float(rows.loc[f"candidate/{label}/fidelity", "reproduced"]) >= 0
-        assert 0 < float(rows.loc[f"candidate/{label}/sigma", "reproduced"])
+            mine = sorted(label for label in labels if label.startswith(f"{name}/"))
+            judged = [sign * value(f"candidate/{label}/{measure}") for label in mine]
+            fidelity = [value(f"candidate/{label}/fidelity") for label in mine]
+            # the Spearman and the pick recomputed from the candidates' own rows
+            rho = spearmanr(judged, -np.array(fidelity)).statistic
+            assert value(f"spearman/{name}/{measure}") == pytest.approx(rho, nan_ok=True)
+            assert rows.loc[f"pick/{name}/{measure}", "reproduced"] == mine[
+                int(np.argmax(judged))]
+            per_driver.append(rho)
+        assert value(f"spearman/{measure}") == pytest.approx(np.mean(per_driver), nan_ok=True)
     assert (tmp_path / "run" / "figures" / "model_selection.png").is_file()
 
 
