@@ -41,13 +41,22 @@ CELLS = [f"driving/{v}/{u}" for u in ("oliver", "stan")
 
 def test_every_choice_and_value_has_every_cell_with_its_interval(run):
     rows, folder = run
+    inside = []
     for choice, labels in GRIDS.items():
         for label in labels:
             for cell in CELLS:
-                note = rows.loc[f"sensitivity/{choice}/{label}/{cell}", "note"]
+                quantity = f"sensitivity/{choice}/{label}/{cell}"
+                note = rows.loc[quantity, "note"]
                 low, high = (float(x) for x in note.split("[")[1].split("]")[0].split(","))
-                assert low <= high
+                if label == "whole" and cell.startswith("driving/"):
+                    # one drive, one piece: nothing to resample (the toy has many runs)
+                    assert low == high, quantity
+                else:  # resampled pieces: an interval of some width
+                    assert low < high, quantity
+                inside.append(low <= value(rows, quantity) <= high)
             assert f"sensitivity/{choice}/{label}/symmetric/driving/stan/stan_fresh" in rows.index
+    # each interval is the resampling of its own cell: it holds that cell's sigma
+    assert np.mean(inside) > 0.9, np.mean(inside)
     names = {p.name for p in (folder / "figures").glob("*.png")}
     assert names == {f"sensitivity_{c}.png" for c in GRIDS}
 
