@@ -1,6 +1,7 @@
 """Correction in closed loop: each operation run again in the physics with the skill model
-of the fold that held it out between the operator and the arm (`hmmskill.correction`), against the raw operation and
-a replay of the best one; rows, `correction.csv`, a figure and the recording."""
+of the fold that held it out between the operator and the arm (`hmmskill.correction`),
+against the raw operation and a replay of the best one; rows, `correction.csv`, a figure
+and the recording."""
 
 from __future__ import annotations
 
@@ -47,8 +48,7 @@ def correction(study, operations, best, held_out, ctx: RunContext) -> None:
                 "max_samples": int(round(cfg.max_substitution_time * fs))}
     seed = ctx.seed_for("sm2/operations")
     references = []
-    for model in held_out.models:
-        reference = model.reference(operations, study.SPACE, study.rank_by)
+    for reference in held_out.references(study, operations):
         stop = Reference(reference.commands * [0.0, 1.0, 1.0], reference.states,
                          reference.progress)  # Z velocity 0 while flagged
         references.append({"model": stop if cfg.policy == "stop" else reference,

@@ -32,6 +32,15 @@ class HeldOut:
     statistics: list[np.ndarray]
     flags: list[np.ndarray]
     thresholds: np.ndarray
+    _references: list = dataclasses.field(default_factory=list, repr=False)
+
+    def references(self, study: Sm2Study, operations) -> list:
+        """Per fold, its most likely training operation as a `Reference` (computed once,
+        for the correction and the pace executor alike)."""
+        if not self._references:
+            self._references = [m.reference(operations, study.SPACE, study.rank_by)
+                                for m in self.models]
+        return self._references
 
     def judge(self, fold: int, signal: np.ndarray) -> tuple[np.ndarray, float]:
         """The alarm statistic of a new (T, d) signal under one fold's monitor, and its
@@ -116,7 +125,7 @@ def measure(study: Sm2Study, operations, folds, spectrum: str, n_levels: int, na
     for name in names:
         detectors, scored = [], []
         for m, seqs in zip(models, symbols):
-            minutes = sum(operations[i].duration for i in m.calibration) / 60
+            minutes = m.calibration_minutes(operations)
             detector = cfg.build(name, ctx.seed_for("sm2/monitor")).fit(
                 m.hmm, [seqs[i] for i in m.calibration], minutes)
             stats = [detector.statistics(seqs[i]) for i in m.test]
@@ -195,7 +204,7 @@ def _baseline(study, operations, models) -> list[dict]:
     scored = []
     for m in models:
         features = m.encoder.features(signals)
-        minutes = sum(operations[i].duration for i in m.calibration) / 60
+        minutes = m.calibration_minutes(operations)
         baseline = study.monitor.baseline().fit([features[i] for i in m.calibration],
                                                 minutes)
         scored.append(score_fold([baseline.statistics(features[i]) for i in m.test],
@@ -219,14 +228,14 @@ def _curves(study, operations, models, held_out, ctx):
     cfg = study.monitor
     window, hop = study.window_hop
     tolerance = study.tolerance_samples(operations[0].sample_rate)
+    calibrated = [[detector.statistics(s) for s in m.symbols(
+        [SIGNALS[study.SPACE](operations[i]) for i in m.calibration])]
+        for m, detector in zip(models, held_out.detectors)]  # once, for every budget
     curve = []
     for budget in cfg.curve_budgets:
         scored = []
-        for k, m in enumerate(models):
-            detector = held_out.detectors[k]
-            seqs = m.symbols([SIGNALS[study.SPACE](operations[i]) for i in m.calibration])
-            minutes = sum(operations[i].duration for i in m.calibration) / 60
-            level = budget_threshold([detector.statistics(s) for s in seqs], minutes, budget)
+        for m, statistics in zip(models, calibrated):
+            level = budget_threshold(statistics, m.calibration_minutes(operations), budget)
             scored.append(score_fold([held_out.statistics[i] for i in m.test], level,
                                      [operations[i] for i in m.test], window, hop,
                                      tolerance))

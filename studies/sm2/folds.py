@@ -53,6 +53,10 @@ class FoldModel:
     def symbols(self, signals) -> list[np.ndarray]:
         return self.encoder.transform_many(signals)
 
+    def calibration_minutes(self, operations) -> float:
+        """The calibration operations' total duration in minutes (the alarm budget's)."""
+        return sum(operations[i].duration for i in self.calibration) / 60
+
     def reference(self, operations, space: str, rank_by: str) -> Reference:
         """The most likely training operation under this fold's HMM, as the reference
         performance a corrector plays (its commands, states and tool heights)."""

@@ -75,10 +75,12 @@ def sluggish(study, operations, held_out, ctx) -> None:
     window, hop = study.window_hop
     signal = SIGNALS[study.SPACE]
     tables = []
-    for m in progress(held_out.models, desc="sluggish", unit="fold"):
+    references = held_out.references(study, operations)
+    for m, reference in progress(list(zip(held_out.models, references)), desc="sluggish",
+                                 unit="fold"):
         calibration = [operations[i] for i in m.calibration]
         tables.append(remove_sluggish(
-            m.hmm, m.encoder, m.reference(operations, study.SPACE, study.rank_by),
+            m.hmm, m.encoder, reference,
             m.symbols([signal(op) for op in calibration]), [op.z for op in calibration],
             [operations[i] for i in m.test], study.SPACE, window, hop,
             study.operator_params(), ctx.seed_for("sm2/operations"),
