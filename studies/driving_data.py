@@ -218,6 +218,26 @@ def reference_drive(settings: DrivingSettings, name: str, ctx: RunContext) -> Dr
                          settings.n_steps, ctx.seed_for(f"drive/{name}_model"))
 
 
+def validation_road_seeds(settings: DrivingSettings, name: str, ctx: RunContext) -> list:
+    """The seeds of the subject's ``validation_roads`` roads (one per road)."""
+    return [ctx.seed_for(f"road/{name}_validation" + (f"{i + 1}" if i else ""))
+            for i in range(settings.validation_roads)]
+
+
+def validation_references(settings: DrivingSettings, name: str,
+                          ctx: RunContext) -> list[DriveLog]:
+    """The subject on each validation road, under the demonstrations' perturbations and
+    from the same start as its models' validation drives: held-out expert data."""
+    params = settings.drivers[name].params.build()
+    perturbation = settings.demonstrations.build()
+    key = {"driver": asdict(params), "perturbation": asdict(perturbation)}
+    return [_cached_drive(settings, ctx, f"{name} on the validation road", key, seed,
+                          lambda: make_driver(params),
+                          settings.steps(settings.validation_minutes),
+                          ctx.seed_for(f"drive/{name}_model"), perturbation)
+            for seed in validation_road_seeds(settings, name, ctx)]
+
+
 def train_model(settings: DrivingSettings, name: str, ctx: RunContext,
                 hidden_units: int | None = None,
                 prev_states: int | None = None) -> TrainedModel:
@@ -235,8 +255,7 @@ def train_model(settings: DrivingSettings, name: str, ctx: RunContext,
     seeds = {purpose: ctx.seed_for(f"{purpose}/{name}") for purpose in
              ("samples", "dagger")}
     road_seed = ctx.seed_for(f"road/{name}_model")
-    validation_seeds = [ctx.seed_for(f"road/{name}_validation" + (f"{i + 1}" if i else ""))
-                        for i in range(settings.validation_roads)]
+    validation_seeds = validation_road_seeds(settings, name, ctx)
     drive_seed = ctx.seed_for(f"drive/{name}_model")
     net_seeds = [ctx.seed_for(f"cascade/{name}/{k}") for k in range(settings.model_candidates)]
     key = {**settings._drive_key(), "driver": asdict(params), "hidden_units": hidden_units,
@@ -257,66 +276,70 @@ def train_model(settings: DrivingSettings, name: str, ctx: RunContext,
         return ModelDriver(net, prev_states, prev_commands)
 
     def fit(X, Y, seed):
+        """A network fitted on (X, Y), and the rows it was fitted on."""
         if max(settings.command_noise) > 0:  # each network its own draw of the noise
             X = jitter_previous_commands(X, prev_states, settings.command_noise,
                                          np.random.default_rng([seed, 1]), prev_commands)
         return CascadeNetwork(n_hidden=hidden_units, random_state=seed,
-                              **settings.cascade).fit(X, Y)
+                              **settings.cascade).fit(X, Y), X
 
     def refit(X, Y, k):  # candidate k again, on more data (DAgger)
-        if k == len(net_seeds):
-            return NetworkCommittee(fit(X, Y, seed) for seed in net_seeds)
+        if k == len(net_seeds):  # each member its own jitter: its rms on the clean rows
+            return NetworkCommittee(fit(X, Y, seed)[0] for seed in net_seeds), X
         return fit(X, Y, net_seeds[k])
 
     def validate(k, net, what):
-        ratios, departures = [], 0
-        for road, seed in zip(validation_roads, validation_seeds):
+        ratios, departures, labels = [], 0, []
+        for road, reference in zip(validation_roads, references()):
             trial = drive(road, model_driver(net), n_validation, drive_seed,
                           car=car, task=task, perturbation=perturbation)
-            ratios.append(trial.v_eta.mean() / validation_reference(seed).v_eta.mean())
+            ratios.append(trial.v_eta.mean() / reference.v_eta.mean())
             departures += trial.off_road_events
+            labels.append(trial.labels)
         log.info("driving: %s drives the validation road%s: %d off-road events, speed "
                  "%s of %s's", what, "s" if len(ratios) > 1 else "", departures,
                  ", ".join(f"{r:.2f}" for r in ratios), name)
         return (*validation_rank(ratios, departures, settings.validation_minutes), k, net,
-                float(np.mean(ratios)))
+                float(np.mean(ratios)), np.array(labels))
 
-    @functools.cache  # read from the cache once per road, not once per candidate
-    def validation_reference(seed) -> DriveLog:
-        params_key = {"driver": asdict(params), "perturbation": asdict(perturbation)}
-        return _cached_drive(settings, ctx, f"{name} on the validation road", params_key,
-                             seed, lambda: make_driver(params), n_validation,
-                             drive_seed, perturbation)
+    @functools.cache  # read from the cache once, not once per candidate
+    def references() -> list[DriveLog]:
+        return validation_references(settings, name, ctx)
 
     def make():
         X, Y = model_features(demonstrations(settings, name, ctx), prev_states, prev_commands)
         rng = np.random.default_rng(seeds["samples"])
         rows = rng.choice(len(X), size=min(settings.train_samples, len(X)), replace=False)
         X, Y = X[rows], Y[rows]
-        candidates, nets = [], []
+        candidates, nets, fitted_rows = [], [], []
         for k, seed in enumerate(net_seeds):
             log.info("driving: training %s's cascade network %d/%d (%d units, %d inputs, "
                      "%d samples) ...", name, k + 1, len(net_seeds), hidden_units,
                      X.shape[1], len(X))
-            nets.append(fit(X, Y, seed))
-            if len(net_seeds) == 1:  # nothing to choose from: no validation drive
-                candidates.append((*validation_rank([1.0], 0, 1.0), k, nets[0], np.nan))
-            else:
-                candidates.append(validate(k, nets[k], f"candidate {k + 1}"))
+            net, rows_fitted = fit(X, Y, seed)
+            nets.append(net)
+            fitted_rows.append(rows_fitted)
+            candidates.append(validate(k, net, f"candidate {k + 1}"))
         if settings.committee and len(nets) > 1:
             candidates.append(validate(len(nets), NetworkCommittee(nets),
                                        f"the committee of the {len(nets)} networks"))
-        *_, chosen, net, _ = min(candidates, key=lambda c: c[:5])
+            fitted_rows.append(X)  # each member its own jitter: its rms on the clean rows
+        *_, chosen, net, _, validation_labels = min(candidates, key=lambda c: c[:5])
+        X_fitted = fitted_rows[chosen]
         for iteration in range(settings.dagger_iterations):
             visited = drive(validation_roads[0], model_driver(net), n_validation,
                             seeds["dagger"] + iteration, car=car, task=task,
                             labeller=make_driver(params))
             Xd, Yd = model_features(visited, prev_states, prev_commands)
             X, Y = np.vstack([X, Xd]), np.vstack([Y, Yd])
-            net = refit(X, Y, chosen)
+            net, X_fitted = refit(X, Y, chosen)
             log.info("driving: DAgger iteration %d: %d samples", iteration + 1, len(X))
         members = net.networks if isinstance(net, NetworkCommittee) else [net]
-        rms = np.sqrt(np.mean((net.predict(X) - Y) ** 2, axis=0))
+        # on the rows the network was fitted on (with their jittered previous commands)
+        rms = np.sqrt(np.mean((net.predict(X_fitted) - Y) ** 2, axis=0))
+        # offline evaluation data: the driver's own validation drives, never trained on
+        held_out = [model_features(r, prev_states, prev_commands) for r in references()]
+        X_held, Y_held = (np.vstack(part) for part in zip(*held_out))
         log.info("driving: %s's model (candidate %d) drives %.1f min on a new road ...",
                  name, chosen + 1, settings.drive_minutes)
         result = drive(Road.random(settings.road.build(), road_seed), model_driver(net),
@@ -330,7 +353,9 @@ def train_model(settings: DrivingSettings, name: str, ctx: RunContext,
                 "n_inputs": np.array(X.shape[1]), "members": np.array(len(members)),
                 "chosen": np.array(chosen),
                 "validation": np.array([[c[2], c[6]] for c in
-                                        sorted(candidates, key=lambda c: c[4])])}
+                                        sorted(candidates, key=lambda c: c[4])]),
+                "validation_labels": validation_labels,
+                "held_out_labels": Y_held, "held_out_predictions": net.predict(X_held)}
 
     arrays = ctx.cache.get_or_make("driving_model", key, make, code=MODEL_CODE)
     return TrainedModel(DriveLog.from_arrays(arrays), reference, arrays)

@@ -2,14 +2,25 @@
 
 The paper proposes that sigma "can aid in the selection of the best model architecture
 and most relevant input representation". Here a grid of cascade architectures
-(previous states x hidden units) is trained per subject on the same demonstrations, and
-each drives the same test road in closed loop. Every candidate gets the validation
-measures a modeller could compute (one-sided sigma under the subject's HMM, the
-symmetric sigma, the one-step training RMS) and its closed-loop fidelity to the subject
-on that road: the Wasserstein-1 distances between the model's and the subject's
-distributions of delta, P and their step differences, each over the subject's spread of
-that signal, averaged (0: the same distributions). The Spearman correlation of each
-measure with fidelity says which measure would have chosen well.
+(previous states x hidden units) is trained per subject on the same demonstrations.
+Before deployment each drives the subject's validation roads (under the
+demonstrations' perturbations, as in ``study=driving``), and is judged by what a
+modeller could compute then:
+
+- sigma, one-sided and symmetric, of its validation drives against the subject's own
+  drives of the same roads (``sigma``, ``symmetric``);
+- the offline metrics of imitation learning on the subject's validation drives, rows
+  never trained on (``hmmskill.offline``: MSE, MAE, thresholded relative error,
+  quantized classification error), and the one-step RMS on the rows it was fitted on
+  (``train_rms``, jittered previous commands included).
+
+Then it is deployed: it drives a new test road, and its closed-loop fidelity to the
+subject there is the mean, over delta, P and their step differences, of the
+Wasserstein-1 distance between the two distributions, each over the subject's spread
+(0: the same distributions). The Spearman correlation of each measure with fidelity
+says which measure would have chosen well. Sigma of the test drive itself
+(``sigma_test``, ``symmetric_test``) is reported beside them as an in-sample
+association: it comes from the drive that fidelity is measured on.
 """
 
 from __future__ import annotations
@@ -24,7 +35,8 @@ import pandas as pd
 import rerun.blueprint as rrb
 from scipy.stats import spearmanr, wasserstein_distance
 
-from hmmskill.similarity import similarity, symmetric_similarity
+from hmmskill.offline import offline_errors
+from hmmskill.similarity import similarity, split_subsequences, symmetric_similarity
 
 from .app import RunContext
 from .config import require
@@ -35,12 +47,26 @@ from .driving_data import (
     source_drive,
     train_model,
     validating_hmm,
+    validation_references,
 )
 
 log = logging.getLogger(__name__)
 
-#: validation measures, each oriented so that larger means "judged better"
-MEASURES = {"sigma": 1, "symmetric": 1, "train_rms": -1}
+#: measure: (orientation, so that larger means "judged better"; known before deployment)
+MEASURES = {"sigma": (1, True), "symmetric": (1, True), "mse": (-1, True),
+            "mae": (-1, True), "thresholded_relative_error": (-1, True),
+            "quantized_error": (-1, True), "train_rms": (-1, True),
+            "sigma_test": (1, False), "symmetric_test": (1, False)}
+#: a pick counts as good when its fidelity ranks this high or better among the grid
+TOP_PICKS = 3
+
+
+@dataclass
+class OfflineMetricsConfig:
+    """The two constants of ``hmmskill.offline.offline_errors`` (set, not tuned)."""
+
+    threshold: float = 0.1   # an error counts when above 0.1 of the command's size
+    width: float = 0.25      # classes: bins of a quarter of the command's spread
 
 
 @dataclass
@@ -48,6 +74,7 @@ class ModelSelectionStudy(DrivingSettings):
     name: str = "model_selection"
     prev_states_grid: List[int] = field(default_factory=lambda: [1, 2, 5, 10])
     hidden_units_grid: List[int] = field(default_factory=lambda: [5, 10, 20, 30])
+    offline: OfflineMetricsConfig = field(default_factory=OfflineMetricsConfig)
 
     def __post_init__(self):
         super().__post_init__()
@@ -55,6 +82,9 @@ class ModelSelectionStudy(DrivingSettings):
             values = getattr(self, key)
             require(len(values) > 0 and min(values) >= (0 if "prev" in key else 1),
                     f"study.{key}", values, "a non-empty list of sizes")
+        for key in ("threshold", "width"):
+            require(getattr(self.offline, key) > 0, f"study.offline.{key}",
+                    getattr(self.offline, key), "> 0")
 
 
 SCHEMA = ModelSelectionStudy
@@ -73,26 +103,44 @@ def fidelity_distance(model, reference) -> float:
 
 def run(study: ModelSelectionStudy, ctx: RunContext) -> None:
     sources = {name: source_drive(study, name, ctx) for name in DRIVERS}
-    rows, tests = [], {}
+    rows, tests, validations = [], {}, {}
     for name in DRIVERS:
+        spread = sources[name].commands.std(0)
         for prev in study.prev_states_grid:
             for units in study.hidden_units_grid:
                 model = train_model(study, name, ctx, hidden_units=units, prev_states=prev)
                 label = f"{name}/s{prev}_h{units}"
                 tests[label] = model.test
+                validations[label] = model.arrays["validation_labels"]
+                offline = offline_errors(model.arrays["held_out_labels"],
+                                         model.arrays["held_out_predictions"], spread,
+                                         study.offline.threshold, study.offline.width)
                 rows.append({"driver": name, "label": label, "prev_states": prev,
                              "hidden_units": units, "speed_ratio": model.speed_ratio,
                              "departures": model.test.off_road_events,
-                             "train_rms": float(np.mean(model.arrays["train_rms"]
-                                                        / sources[name].commands.std(0))),
+                             "train_rms": float(np.mean(model.arrays["train_rms"] / spread)),
+                             **offline,
                              "fidelity": fidelity_distance(model.test, model.reference)})
+    for name in DRIVERS:  # the subjects on their validation roads, as the models drove them
+        validations[name] = np.array([r.labels for r in validation_references(study, name,
+                                                                              ctx)])
     encoder, _, pieces = command_symbols(study, {**sources, **tests}, ctx)
+    on_roads = {label: [piece for road in commands for piece in split_subsequences(
+        encoder.transform(road), study.subsequence)] for label, commands in validations.items()}
     hmms = {name: validating_hmm(study, encoder, pieces[name], name, ctx) for name in DRIVERS}
+    road_hmms = {name: validating_hmm(study, encoder, on_roads[name], f"{name}_validation",
+                                      ctx) for name in DRIVERS}
     for row in rows:
-        own, seq = row["driver"], pieces[row["label"]]
-        row["sigma"] = similarity(hmms[own], pieces[own], seq)
-        model_hmm = validating_hmm(study, encoder, seq, row["label"], ctx)
-        row["symmetric"] = symmetric_similarity(hmms[own], model_hmm, pieces[own], seq)
+        own, label = row["driver"], row["label"]
+        row["sigma_test"] = similarity(hmms[own], pieces[own], pieces[label])
+        row["symmetric_test"] = symmetric_similarity(
+            hmms[own], validating_hmm(study, encoder, pieces[label], label, ctx),
+            pieces[own], pieces[label])
+        row["sigma"] = similarity(road_hmms[own], on_roads[own], on_roads[label])
+        row["symmetric"] = symmetric_similarity(
+            road_hmms[own], validating_hmm(study, encoder, on_roads[label],
+                                           f"{label}_validation", ctx),
+            on_roads[own], on_roads[label])
     table = pd.DataFrame(rows)
     rho = agreement(table)
     _report(table, rho, ctx)
@@ -103,44 +151,88 @@ def agreement(table: pd.DataFrame) -> pd.DataFrame:
     """Spearman of each measure (oriented by MEASURES) with -fidelity: drivers x measures."""
     return pd.DataFrame({measure: {name: spearmanr(sign * g[measure], -g["fidelity"]).statistic
                                    for name, g in table.groupby("driver")}
-                         for measure, sign in MEASURES.items()})
+                         for measure, (sign, _) in MEASURES.items()})
+
+
+def pick_ranks(table: pd.DataFrame) -> pd.DataFrame:
+    """The fidelity rank (1: most faithful) of the architecture each measure picks."""
+    ranks = {}
+    for name, group in table.groupby("driver"):
+        rank = group["fidelity"].rank(method="min")
+        ranks[name] = {measure: int(rank[(sign * group[measure]).idxmax()])
+                       for measure, (sign, _) in MEASURES.items()}
+    return pd.DataFrame(ranks).T
 
 
 def _report(table: pd.DataFrame, rho: pd.DataFrame, ctx: RunContext) -> None:
     for row in table.itertuples():
-        for column in ("sigma", "symmetric", "train_rms", "fidelity", "speed_ratio",
-                       "departures"):
+        for column in (*MEASURES, "fidelity", "speed_ratio", "departures"):
             ctx.results.add(f"candidate/{row.label}/{column}", float(getattr(row, column)))
+    ranks = pick_ranks(table)
     for name, group in table.groupby("driver"):
         best = group.loc[group["fidelity"].idxmin(), "label"]
         ctx.results.add(f"pick/{name}/fidelity", best,
                         note="the architecture whose drive is closest to the driver's")
-        rank = group["fidelity"].rank(method="min")
-        for measure, sign in MEASURES.items():
+        for measure, (sign, before) in MEASURES.items():
+            when = ("known before deployment" if before else
+                    "from the test drive itself: an in-sample association")
             ctx.results.add(f"spearman/{name}/{measure}", float(rho.loc[name, measure]),
                             note=f"Spearman of {measure} (larger judged better"
                                  f"{', so negated' if sign < 0 else ''}) with closed-loop "
-                                 f"fidelity over {len(group)} architectures; 1: same order")
+                                 f"fidelity over {len(group)} architectures; 1: same "
+                                 f"order; {when}")
             pick = (sign * group[measure]).idxmax()
             ctx.results.add(f"pick/{name}/{measure}", group.loc[pick, "label"],
-                            note=f"fidelity rank {int(rank[pick])} of {len(group)}")
+                            note=f"fidelity rank {ranks.loc[name, measure]} of {len(group)}")
+            ctx.results.add(f"pick_rank/{name}/{measure}", int(ranks.loc[name, measure]),
+                            note=f"fidelity rank of {measure}'s pick, of {len(group)}")
+        ctx.results.add(f"finding/sigma_pick_in_top_{TOP_PICKS}/{name}",
+                        int(ranks.loc[name, "sigma"] <= TOP_PICKS),
+                        note=f"sigma of the validation drives picks one of the "
+                             f"{TOP_PICKS} most faithful of {len(group)} architectures")
     for measure in MEASURES:
         ctx.results.add(f"spearman/{measure}", float(rho[measure].mean()),
                         note="mean over the two drivers of spearman/<driver>/" + measure)
+    before = rho[[m for m, (_, known) in MEASURES.items() if known]].mean()
+    tied = [m for m in before.index if m != before.idxmax() and before[m] == before.max()]
+    ctx.results.add("best_measure", str(before.idxmax()),
+                    note="of the measures known before deployment, the largest mean "
+                         f"Spearman with fidelity ({before.max():+.2f}"
+                         + (f"; tied with {', '.join(tied)}" if tied else "") + ")")
+
+
+#: scatter panels beside the Spearman bars: the paper's measure and the field's usual one
+SCATTERED = ("sigma", "symmetric", "mse", "train_rms")
 
 
 def _figure(table: pd.DataFrame, rho: pd.DataFrame):
-    fig, axes = plt.subplots(len(DRIVERS), len(MEASURES), figsize=(12, 7), squeeze=False)
+    fig, axes = plt.subplots(len(DRIVERS), 1 + len(SCATTERED), figsize=(17, 7.5),
+                             squeeze=False, gridspec_kw={"width_ratios": [1.6, 1, 1, 1, 1]})
+    ranks = pick_ranks(table)
     for i, (name, group) in enumerate(table.groupby("driver")):
-        for j, measure in enumerate(MEASURES):
+        ax = axes[i, 0]
+        values = rho.loc[name, list(MEASURES)]
+        colours = ["tab:blue" if MEASURES[m][1] else "tab:grey" for m in MEASURES]
+        ax.barh(range(len(MEASURES)), values, color=colours)
+        ax.set_yticks(range(len(MEASURES)),
+                      [f"{m} (pick: rank {ranks.loc[name, m]})" for m in MEASURES],
+                      fontsize=8)
+        ax.invert_yaxis()
+        ax.axvline(0, color="black", lw=0.8)
+        ax.set_xlim(-1, 1)
+        ax.set_xlabel("Spearman with fidelity (grey: from the test drive)")
+        ax.set_title(f"{name}: {len(group)} architectures", fontsize=10)
+        for j, measure in enumerate(SCATTERED, start=1):
             ax = axes[i, j]
             ax.scatter(group[measure], group["fidelity"], c=group["prev_states"],
                        s=12 + 2 * group["hidden_units"], cmap="viridis")
-            ax.set_title(f"{name}: {measure} (Spearman {rho.loc[name, measure]:+.2f})",
-                         fontsize=10)
-            ax.set_xlabel(measure)
-            ax.set_ylabel("fidelity distance (0: drives like the driver)")
-    fig.suptitle("Model selection: each validation measure against closed-loop fidelity\n"
-                 "(colour: previous states; size: hidden units)")
+            ax.set_title(f"{measure} ({rho.loc[name, measure]:+.2f})", fontsize=10)
+            ax.set_xlabel(measure + (" of the validation drives" if "sigma" in measure
+                                     or measure == "symmetric" else ""), fontsize=8)
+            if j == 1:
+                ax.set_ylabel("fidelity distance on the test road\n(0: drives like the "
+                              "driver)", fontsize=8)
+    fig.suptitle("Model selection before deployment: each measure against the test "
+                 "drive's fidelity (colour: previous states; size: hidden units)")
     fig.tight_layout()
     return fig
