@@ -168,23 +168,25 @@ def _report_drives(study, drives, models, symbols, encoder, ctx: RunContext) -> 
         ctx.results.add(f"rms/{name}_model/delta", float(rms[0]),
                         note="training RMS of delta(k+1) in rad (static error: small "
                              "because delta(k) is an input; on the perturbed "
-                             "demonstrations, so larger than on clean driving)")
+                             "demonstrations' rows it was fitted on, their previous "
+                             "commands jittered, so larger than on clean driving)")
         ctx.results.add(f"rms/{name}_model/pedal", float(rms[1]),
-                        note="training RMS of P(k+1) in N")
+                        note="training RMS of P(k+1) in N, on the rows it was fitted on")
         activations = pd.Series(arrays["activations"]).value_counts().to_dict()
         validation = arrays["validation"]
         chosen = int(arrays["chosen"])
         labels = [f"#{k + 1}" for k in range(study.model_candidates)] + ["#committee"]
+        tried = ", ".join(f"{labels[k]}: {int(ev)} off-road, speed "
+                          + "/".join(f"{r:.3f}" for r in ratios) + "x"
+                          for k, (ev, *ratios) in enumerate(validation))
         ctx.results.add(f"cascade/{name}_model/chosen_candidate", chosen + 1,
-                        note="of " + ", ".join(
-                            f"{labels[k]}: {int(ev)} off-road, speed {ratio:.2f}x"
-                            for k, (ev, ratio) in enumerate(validation))
-                             + f" (mean speed) on {study.validation_roads} validation "
-                               f"road(s) of {study.validation_minutes:g} min with the "
-                               "demonstrations' perturbations (first sound on every "
-                               "road: >= 0.8 of the driver's speed, <= 2 departures per "
-                               "10 min; then fewer slow roads, fewer departures, speed "
-                               "closest to the driver's)")
+                        note=f"of {tried} (speed over the driver's, per road) on "
+                             f"{study.validation_roads} validation road(s) of "
+                             f"{study.validation_minutes:g} min with the demonstrations' "
+                             "perturbations, ranked by validation_rank: sound on every "
+                             "road first (>= 0.8 of the driver's speed, <= 2 departures "
+                             "per 10 min), then fewer slow roads, fewer departures, speed "
+                             "closest to the driver's, the lower number")
         ctx.results.add(f"cascade/{name}_model/hidden_units",
                         len(arrays["activations"]),
                         paper=study.drivers[name].hidden_units,

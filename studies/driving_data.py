@@ -300,7 +300,7 @@ def train_model(settings: DrivingSettings, name: str, ctx: RunContext,
                  "%s of %s's", what, "s" if len(ratios) > 1 else "", departures,
                  ", ".join(f"{r:.2f}" for r in ratios), name)
         return (*validation_rank(ratios, departures, settings.validation_minutes), k, net,
-                float(np.mean(ratios)), np.array(labels))
+                ratios, np.array(labels))
 
     @functools.cache  # read from the cache once, not once per candidate
     def references() -> list[DriveLog]:
@@ -352,7 +352,8 @@ def train_model(settings: DrivingSettings, name: str, ctx: RunContext,
                 "history": np.mean([m.history_ for m in members], axis=0),
                 "n_inputs": np.array(X.shape[1]), "members": np.array(len(members)),
                 "chosen": np.array(chosen),
-                "validation": np.array([[c[2], c[6]] for c in
+                # per candidate: its departures, then its speed ratio on each road
+                "validation": np.array([[c[2], *c[6]] for c in
                                         sorted(candidates, key=lambda c: c[4])]),
                 "validation_labels": validation_labels,
                 "held_out_labels": Y_held, "held_out_predictions": net.predict(X_held)}

@@ -256,8 +256,10 @@ def _toy_family(study: MeasuresStudy, ctx: RunContext, family: str, levels: list
          for k in ks])
 
 
-def _classify(scorer: Scorer, fam: Family, classes: list[Side]) -> dict[str, float]:
-    """Each classifier's accuracy at naming the level of every held-out recording."""
+def _classify(scorer: Scorer, fam: Family,
+              classes: list[Side]) -> dict[str, tuple[float, np.ndarray, np.ndarray]]:
+    """Each classifier's accuracy at naming the level of every held-out recording, the
+    level it named for each, and each one's true level."""
     truth, scores = [], {m: [] for m in CLASSIFIERS}
     for k, recordings in enumerate(fam.heldout):
         for i, recording in enumerate(recordings):
@@ -266,8 +268,14 @@ def _classify(scorer: Scorer, fam: Family, classes: list[Side]) -> dict[str, flo
             for m in CLASSIFIERS:
                 scores[m].append([a[m] for a in against])
             truth.append(k)
-    return {m: nearest_source_accuracy(np.array(scores[m]), truth, ORIENTATION[m] < 0)
-            for m in CLASSIFIERS}
+    larger = {m: ORIENTATION[m] < 0 for m in CLASSIFIERS}
+    return {m: (nearest_source_accuracy(np.array(scores[m]), truth, larger[m]),
+                np.argmax(np.array(scores[m]) * (1 if larger[m] else -1), axis=1),
+                np.array(truth)) for m in CLASSIFIERS}
+
+
+def _indices(levels) -> str:
+    return "[" + " ".join(str(int(k)) for k in levels) + "]"
 
 
 def _report(table: pd.DataFrame, accuracy: dict, others: pd.DataFrame,
@@ -291,11 +299,12 @@ def _report(table: pd.DataFrame, accuracy: dict, others: pd.DataFrame,
                         note="1: strictly further from the source at every step")
     for family, acc in accuracy.items():
         chance = 1 / table[table.family == family].k.nunique()
-        for measure, value in acc.items():
+        for measure, (value, named, truth) in acc.items():
             summary[measure]["accuracy"].append(value)
             ctx.results.add(f"accuracy/{measure}/{family}", value,
                             note=f"naming which level produced a held-out recording "
-                                 f"(nearest by this measure); chance {chance:.2f}")
+                                 f"(nearest by this measure); chance {chance:.2f}; "
+                                 f"levels named {_indices(named)} of true {_indices(truth)}")
     for measure, s in summary.items():
         n = len(s["rho"])
         ctx.results.add(f"spearman/{measure}/mean", float(np.mean(s["rho"])),

@@ -83,8 +83,6 @@ def test_smoke_run_times_ours_against_the_references(tmp_path):
     assert value("machine/dependent_op_ns") > value("machine/multiply_add_ns") > 0
     assert value("scaling/ns_per_symbol_ratio") == pytest.approx(
         value("scaling/score_100000/ns_per_symbol") / value("scaling/score_10000/ns_per_symbol"))
-    if "scaling/score_100000/memory_added_mb" in table.index:  # Linux
-        assert value("scaling/score_100000/memory_added_mb") >= 0
     for quantity in ("lbg_distortion", "kmeans_distortion", "distortion_ratio"):
         assert value(f"lbg/64_levels/{quantity}") > 0
     assert table["paper"].isna().all()  # a benchmark has nothing in the papers to match
@@ -93,6 +91,18 @@ def test_smoke_run_times_ours_against_the_references(tmp_path):
     counts = read_row_counts(out / "recording.rrd")
     assert counts["/benchmark/hmm_batch/bakis/fit/hmmlearn"] == 1
     assert sum(p.startswith("/benchmark/") for p in counts) == len(times)
+
+
+def test_the_memory_bound_holds_what_a_call_allocates():
+    """``_peak_rise_bytes`` is an upper bound: at least the bytes a call touches at once,
+    and little for a call that allocates nothing (in a fresh process, whose peak is low:
+    the bound of a later call includes any earlier peak)."""
+    code = ("import numpy as np; from studies.benchmark import _peak_rise_bytes as rise; "
+            "print(rise(lambda: None), rise(lambda: np.ones(300_000_000 // 8).sum()))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=300, cwd=Path(__file__).resolve().parents[1])
+    nothing, allocated = (int(v) for v in out.stdout.split())
+    assert allocated >= 0.99 * 300_000_000 > 10 * nothing  # (ru_maxrss counts whole KiB)
 
 
 def test_the_limit_counts_the_band_and_the_chains():

@@ -10,7 +10,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from hydra import compose, initialize_config_dir
 
+from hmmskill.io.cache import ArrayCache
 from hmmskill.io.recording import (
     blueprint_views,
     entities_outside_views,
@@ -18,7 +20,16 @@ from hmmskill.io.recording import (
     read_series,
 )
 from hmmskill.worlds.driving import DriveLog, Road, RoadSpec, drive, make_driver
-from studies.driving_data import SOUND_DEPARTURES, SOUND_SPEED_RATIO
+from studies.app import RunContext, resolve
+from studies.config import register
+from studies.driving_data import (
+    SOUND_DEPARTURES,
+    SOUND_SPEED_RATIO,
+    train_model,
+    validation_rank,
+)
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def run_app(*args, cwd):
@@ -174,9 +185,13 @@ def test_the_committee_of_the_candidates_is_validated_as_one_more_candidate(tmp_
                             "study.demonstrations.brake_stop_rate=3", "study.render_view=false")
     for name in ("oliver", "stan"):
         note = rows.loc[f"cascade/{name}_model/chosen_candidate", "note"]
-        assert re.findall(r"(#\w+): \d+ off-road", note) == ["#1", "#2", "#committee"]
+        tried = re.findall(r"(#\w+): (\d+) off-road, speed ([\d./]+)x", note)
+        assert [label for label, *_ in tried] == ["#1", "#2", "#committee"]
+        # the kept candidate recomputed from how each drove the two 0.5-min roads
+        ranks = [(*validation_rank([float(r) for r in speeds.split("/")], int(ev), 0.5), k)
+                 for k, (_, ev, speeds) in enumerate(tried)]
         chosen = int(rows.loc[f"cascade/{name}_model/chosen_candidate", "reproduced"])
-        assert 1 <= chosen <= 3
+        assert chosen == 1 + min(ranks)[-1]
         assert re.search(r"the committee of the 2 networks drives the validation roads?: "
                          rf".* of {name}'s", log)
 
@@ -196,28 +211,72 @@ def test_model_selection_correlates_every_measure_with_fidelity(tmp_path):
     assert len(labels) == 8  # 2 drivers x 2 previous-state sizes x 2 unit counts
     from scipy.stats import spearmanr
 
-    from studies.model_selection import MEASURES
+    from studies.model_selection import MEASURES, TOP_PICKS
 
     value = lambda q: float(rows.loc[q, "reproduced"])  # noqa: E731
-    for measure, sign in MEASURES.items():
+    means = {}
+    for measure, (sign, _) in MEASURES.items():
         per_driver = []
         for name in ("oliver", "stan"):
             mine = sorted(label for label in labels if label.startswith(f"{name}/"))
-            judged = [sign * value(f"candidate/{label}/{measure}") for label in mine]
-            fidelity = [value(f"candidate/{label}/fidelity") for label in mine]
-            # the Spearman and the pick recomputed from the candidates' own rows
-            rho = spearmanr(judged, -np.array(fidelity)).statistic
+            judged = np.array([sign * value(f"candidate/{label}/{measure}") for label in mine])
+            fidelity = np.array([value(f"candidate/{label}/fidelity") for label in mine])
+            # the Spearman, the pick and its rank recomputed from the candidates' own rows
+            rho = spearmanr(judged, -fidelity).statistic
             assert value(f"spearman/{name}/{measure}") == pytest.approx(rho, nan_ok=True)
-            assert rows.loc[f"pick/{name}/{measure}", "reproduced"] == mine[
-                int(np.argmax(judged))]
+            pick = int(np.argmax(judged))
+            assert rows.loc[f"pick/{name}/{measure}", "reproduced"] == mine[pick]
+            rank = 1 + int((fidelity < fidelity[pick]).sum())
+            assert value(f"pick_rank/{name}/{measure}") == rank
+            if measure == "sigma":
+                assert value(f"finding/sigma_pick_in_top_{TOP_PICKS}/{name}") == (
+                    rank <= TOP_PICKS)
             per_driver.append(rho)
-        assert value(f"spearman/{measure}") == pytest.approx(np.mean(per_driver), nan_ok=True)
+        means[measure] = np.mean(per_driver)
+        assert value(f"spearman/{measure}") == pytest.approx(means[measure], nan_ok=True)
+    before = {m: r for m, r in means.items() if MEASURES[m][1]}
+    assert max(before.values()) == before[rows.loc["best_measure", "reproduced"]]
+    # the offline metrics are errors of a prediction: 0 is perfect, shares stay shares
+    for label in labels:
+        assert value(f"candidate/{label}/mse") > 0 and value(f"candidate/{label}/mae") > 0
+        for share in ("thresholded_relative_error", "quantized_error"):
+            assert 0 <= value(f"candidate/{label}/{share}") <= 1
     assert (tmp_path / "run" / "figures" / "model_selection.png").is_file()
 
 
-def test_validation_rank_puts_candidates_sound_on_every_road_first():
-    from studies.driving_data import validation_rank
+class _TestRoadMoved:
+    """A RunContext whose test road for ``name`` has another seed; all else is the same."""
 
+    def __init__(self, ctx, name):
+        self.ctx, self.moved = ctx, f"road/{name}_model"
+
+    def seed_for(self, purpose):
+        return self.ctx.seed_for(purpose + ("/moved" if purpose == self.moved else ""))
+
+    def __getattr__(self, attribute):
+        return getattr(self.ctx, attribute)
+
+
+def test_the_kept_candidate_does_not_change_when_only_the_test_road_changes(tmp_path):
+    """The candidates are chosen on the validation roads: the test road is never seen."""
+    register()
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        cfg = compose(config_name="config", overrides=[
+            "study=driving", "scale=smoke", "study.drive_minutes=0.5",
+            "study.train_samples=600", "study.validation_minutes=0.3"])
+    study, _ = resolve(cfg)
+    ctx = RunContext(tmp_path, 3, "smoke", ArrayCache(tmp_path / "cache"), None)
+    here = train_model(study, "oliver", ctx)
+    moved = train_model(study, "oliver", _TestRoadMoved(ctx, "oliver"))
+    assert not np.array_equal(here.test.x, moved.test.x)  # another road was driven
+    assert not np.array_equal(here.reference.x, moved.reference.x)
+    for kept in ("chosen", "validation", "validation_labels", "train_rms",
+                 "held_out_predictions"):
+        np.testing.assert_array_equal(here.arrays[kept], moved.arrays[kept])
+    assert len(here.arrays["validation"]) == study.model_candidates
+
+
+def test_validation_rank_puts_candidates_sound_on_every_road_first():
     rank = validation_rank
     # Sound (>= 0.8 of the speed everywhere, <= 2 departures per 10 min) beats faster
     # and closer to the driver's speed with more departures, and beats a stall on one road.

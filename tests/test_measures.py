@@ -1,6 +1,7 @@
 """hmmskill.measures, the graded variants, and study=measures at smoke scale."""
 
 import os
+import re
 import subprocess
 import sys
 from dataclasses import replace
@@ -211,10 +212,15 @@ def test_every_family_of_a_driver_starts_from_the_same_drive(rows):
 
 def test_accuracies_are_shares_of_the_held_out_recordings(rows):
     for m in ("sigma", "symmetric", "loglik", "juang_rabiner", "jensen_shannon"):
-        toy_acc = float(rows.loc[f"accuracy/{m}/toy/a1_drift", "reproduced"])
-        assert (toy_acc * 18) == pytest.approx(round(toy_acc * 18))  # 6 levels x 3 runs
-        stan_acc = float(rows.loc[f"accuracy/{m}/stan/preview", "reproduced"])
-        assert (stan_acc * 6) == pytest.approx(round(stan_acc * 6))  # 3 levels x 2 pieces
+        for family, levels, per_level in (("toy/a1_drift", 6, 3), ("stan/preview", 3, 2)):
+            quantity = f"accuracy/{m}/{family}"
+            named, truth = (np.array(re.findall(r"\d+", part), dtype=int) for part in
+                            re.search(r"levels named \[(.*)\] of true \[(.*)\]",
+                                      rows.loc[quantity, "note"]).groups())
+            # every level's held-out recordings once, each named as one of the levels
+            assert np.array_equal(np.sort(truth), np.repeat(np.arange(levels), per_level))
+            assert named.shape == truth.shape and set(named) <= set(range(levels))
+            assert value(rows, quantity) == pytest.approx(np.mean(named == truth))
     assert "accuracy/rms/toy/a1_drift" not in rows.index  # needs a paired run: not a classifier
     for m in MEASURES:
         assert f"compare/stan_model/{m}" in rows.index
