@@ -284,6 +284,31 @@ def test_csv_header_naming_a_column_twice(tmp_path):
         load_trajectory(path)
 
 
+@pytest.mark.parametrize("index", [True, False])
+def test_csv_written_by_pandas_to_csv_drops_its_index_column(tmp_path, caplog, index):
+    frame = pd.DataFrame({"steer": [0.1, 0.2, 0.3], "pedal": [1.0, 0.0, -1.0]},
+                         index=[5, 9, 12])
+    frame.to_csv(tmp_path / "a.csv", index=index)
+    if index:  # read back and written again by pandas: its index, then "Unnamed: 0"
+        pd.read_csv(tmp_path / "a.csv").to_csv(tmp_path / "b.csv")
+    with caplog.at_level("INFO", logger="hmmskill.io.trajectories"):
+        for name in ("a.csv", "b.csv") if index else ("a.csv",):
+            trajectory = load_trajectory(tmp_path / name)
+            assert trajectory.columns == ("steer", "pedal")
+            np.testing.assert_array_equal(trajectory.data, frame.to_numpy())
+    assert ("row index" in caplog.text) == index
+
+
+@pytest.mark.parametrize("text, message", [
+    (",x\na,1\nb,2\n", r"first column has no name \(''\) and does not hold a row index"),
+    ("Unnamed: 0,x\n0.5,1\n1.5,2\n", r"first column has no name \('Unnamed: 0'\)"),
+    ("x,,y\n1,2,3\n", r"a\.csv: column 2 of the header has no name"),
+])
+def test_unnamed_csv_columns_that_are_not_an_index_are_refused(tmp_path, text, message):
+    with pytest.raises(TrajectoryError, match=message):
+        load_trajectory(write_csv(tmp_path / "a.csv", text))
+
+
 def test_bad_npy_value_names_row_and_column(tmp_path):
     array = np.ones((5, 3))
     array[3, 2] = np.inf

@@ -3,7 +3,9 @@
 One file is one trajectory: rows are time steps, columns are signals. Supported
 formats, chosen by suffix:
 
-- ``.csv``: a header row, one column per signal (read with pandas).
+- ``.csv``: a header row, one column per signal (read with pandas). An unnamed first
+  column of whole numbers is the row index pandas' ``to_csv`` writes: it is dropped
+  (and logged), never read as a signal; any other unnamed column is an error.
 - ``.npy``: one 2-D numeric array; its columns are named ``x0 .. x{d-1}`` unless
   ``names`` are given.
 - ``.npz``: either one 2-D array (named like ``.npy``) or one 1-D array per column,
@@ -25,7 +27,9 @@ are counted from 1 over data rows; for CSV the message also gives the file's lin
 from __future__ import annotations
 
 import glob
+import logging
 import os
+import re
 import stat
 import struct
 import tempfile
@@ -47,6 +51,10 @@ SUFFIXES = (".csv", ".npy", ".npz", ".parquet")
 #: The largest magnitude a cell may have: its square summed over 1e8 samples (the
 #: normalizer's variance) stays below the float64 maximum of 1.8e308.
 LARGEST = 1e150
+#: the header of an index column that pandas' ``to_csv`` writes (or reads back)
+_INDEX_NAME = re.compile(r"|Unnamed: \d+")
+
+log = logging.getLogger(__name__)
 
 
 class TrajectoryError(ValueError):
@@ -152,6 +160,19 @@ def _open_csv(path: Path, names):
         )
     frame = lines.iloc[1:].reset_index(drop=True)
     frame.columns = columns
+    while columns and _INDEX_NAME.fullmatch(columns[0].strip()):  # one per round trip
+        index = frame.iloc[:, 0].fillna("").str.strip()
+        if not (index.str.fullmatch(r"[+-]?\d+") | (index == "")).all():  # "": blank line
+            raise TrajectoryError(
+                f"{path}: the first column has no name ({columns[0]!r}) and does not hold "
+                "a row index of whole numbers; name it in the header, or drop it")
+        # pandas' to_csv writes its index as an unnamed first column: not a signal
+        log.info("%s: the unnamed first column (%r) is a row index, as pandas' to_csv "
+                 "writes it: dropped", path, columns[0])
+        frame, columns = frame.iloc[:, 1:], columns[1:]
+    unnamed = [i + 1 for i, c in enumerate(columns) if not c.strip()]
+    if unnamed:
+        raise TrajectoryError(f"{path}: column {unnamed[0]} of the header has no name")
 
     def read(selected):
         return _numeric_frame(path, frame[selected])
