@@ -21,6 +21,7 @@ the paired RMS, which is 0 at level 0 only because that run repeats the noise to
 from __future__ import annotations
 
 import logging
+import math
 from dataclasses import dataclass, field
 from typing import Dict, List
 
@@ -68,6 +69,18 @@ CLASSIFIERS = ("sigma", "symmetric", "loglik", "juang_rabiner", "jensen_shannon"
 UNCHANGED = {"reaction_delay": 0.0, "steering_gain": 1.0, "preview": 1.0}
 
 
+#: (group, family, check, what the check needs) of each level, on the value as typed
+LEVEL_CHECKS = (
+    ("toy_levels", "a1_drift", lambda v: True, "finite numbers"),
+    ("toy_levels", "output_noise", lambda v: v >= 0, "standard deviations >= 0"),
+    ("toy_levels", "loop_delay", lambda v: v >= 0 and v == int(v),
+     "whole numbers of steps >= 0"),
+    ("driver_levels", "reaction_delay", lambda v: v >= 0, "added seconds >= 0"),
+    ("driver_levels", "steering_gain", lambda v: v > 0, "factors > 0"),
+    ("driver_levels", "preview", lambda v: v > 0, "factors > 0"),
+)
+
+
 @dataclass
 class MeasuresStudy(DrivingSettings):
     name: str = "measures"
@@ -97,6 +110,11 @@ class MeasuresStudy(DrivingSettings):
                         and len(set(levels)) == len(levels), f"study.{key}.{family}", levels,
                         f">= 3 distinct levels, the first {unchanged.get(family, 0)} "
                         "(the source unchanged), or none (the family is skipped)")
+        for key, family, ok, what in LEVEL_CHECKS:
+            levels = getattr(self, key).get(family, [])
+            bad = [v for v in levels if not (math.isfinite(v) and ok(v))]
+            require(not bad, f"study.{key}.{family}", levels,
+                    f"{what} (not {bad[0]!r})" if bad else what)
         require(set(self.graded_drivers) <= set(DRIVERS), "study.graded_drivers",
                 self.graded_drivers, f"a subset of {DRIVERS}")
 

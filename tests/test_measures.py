@@ -110,6 +110,9 @@ def test_loop_delay_moves_the_feedback_not_the_input():
     y = simulate_delayed((a1, a2), x, delay=2)
     # y(1) = x(0) = 1; y(2) = y(3) = 0 (fed back only after 2 steps); y(4) = a1 y(1)
     np.testing.assert_allclose(y[:5], [1.0, 0.0, 0.0, a1, a2])
+    for level in (1.5, -1):  # a delay of whole steps only: never cut to one silently
+        with pytest.raises(ValueError, match="loop_delay level must be a whole number"):
+            toy_variant("loop_delay", level, x, np.random.default_rng(0))
 
 
 def test_toy_variants_at_level_zero_are_the_system_and_noise_has_its_std():
@@ -233,6 +236,16 @@ def test_accuracies_are_shares_of_the_held_out_recordings(rows):
     ("measures", "study.toy_levels.a1_drift=[0.0,0.01]", "study.toy_levels.a1_drift must be"),
     ("measures", "+study.driver_levels.mood=[0,1,2]", "study.driver_levels must be one of"),
     ("measures", "study.graded_drivers=[ayrton]", "study.graded_drivers must be a subset"),
+    ("measures", "study.toy_levels.loop_delay=[0,1.5,3]",
+     "study.toy_levels.loop_delay must be whole numbers of steps >= 0 (not 1.5)"),
+    ("measures", "study.toy_levels.loop_delay=[0,-1,2]", "loop_delay must be whole numbers"),
+    ("measures", "study.toy_levels.output_noise=[0,-0.1,0.2]",
+     "study.toy_levels.output_noise must be standard deviations >= 0 (not -0.1)"),
+    ("measures", "study.toy_levels.a1_drift=[0,nan,0.02]",
+     "study.toy_levels.a1_drift must be finite numbers (not nan)"),
+    ("measures", "study.driver_levels.reaction_delay=[0,-0.1,0.2]",
+     "reaction_delay must be added seconds >= 0"),
+    ("measures", "study.driver_levels.preview=[1,0.5,0]", "preview must be factors > 0"),
     ("sensitivity", "study.training_fraction_grid=[0,1]", "study.training_fraction_grid"),
     ("sensitivity", "study.toy.encoder.n_levels=1", "study.toy.encoder.n_levels must be >= 2"),
 ])
@@ -241,5 +254,5 @@ def test_bad_settings_fail_before_work_naming_the_key(study, override, message):
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
         cfg = compose(config_name="config", overrides=[f"study={study}", "scale=smoke",
                                                        override])
-    with pytest.raises(InputError, match=message.replace("[", r"\[").replace("(", r"\(")):
+    with pytest.raises(InputError, match=re.escape(message)):
         resolve(cfg)

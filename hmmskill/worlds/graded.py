@@ -62,6 +62,9 @@ def toy_variant(family: str, level: float, x: np.ndarray,
         y = simulate_delayed((a1, a2), x)
         return y + rng.normal(scale=level, size=y.shape) if level > 0 else y
     if family == "loop_delay":
+        if not (level >= 0 and level == int(level)):
+            raise ValueError(f"loop_delay level must be a whole number of steps >= 0, "
+                             f"got {level!r}")
         return simulate_delayed((a1, a2), x, int(level))
     raise ValueError(f"unknown toy family {family!r}; choose from {TOY_FAMILIES}")
 
