@@ -11,6 +11,8 @@ as ``${scale:PAPER,SMOKE}``; an override on the command line replaces the pair.
 
 from __future__ import annotations
 
+import math
+
 import dataclasses
 import importlib
 import pkgutil
@@ -55,6 +57,20 @@ def check_block(key: str, block) -> None:
 def block_text(block: int | None) -> str:
     """A bootstrap block length as the results' notes say it."""
     return "round(n^(1/3))" if block is None else str(block)
+
+
+def require_list(key: str, values, what: str, ok=lambda v: True) -> None:
+    """A non-empty list of distinct values, each finite (numbers) and ``ok``: else a
+    ValueError naming the key and the first offending value. A value given twice would
+    make a result row twice, so it is refused before any work."""
+    values = list(values)
+    require(len(values) > 0, key, values, f"a non-empty list of {what}")
+    for v in values:
+        finite = not isinstance(v, float) or math.isfinite(v)
+        require(finite and ok(v), key, values, f"a list of {what} (not {v!r})")
+    repeated = sorted({v for v in values if values.count(v) > 1}, key=str)
+    require(not repeated, key, values, f"a list of distinct {what} "
+            f"({', '.join(map(repr, repeated))} given twice)")
 
 
 def require_positive(prefix: str, obj, *names: str) -> None:

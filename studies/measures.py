@@ -46,7 +46,7 @@ from hmmskill.worlds import difference
 from hmmskill.worlds.graded import DRIVER_FAMILIES, TOY_FAMILIES, toy_variant
 
 from .app import RunContext
-from .config import HMMConfig, require, require_positive
+from .config import HMMConfig, require, require_list, require_positive
 from .driving_data import DRIVERS, DrivingSettings, source_drive, train_model
 from .sigma_data import (
     ToyWorld,
@@ -115,6 +115,7 @@ class MeasuresStudy(DrivingSettings):
             bad = [v for v in levels if not (math.isfinite(v) and ok(v))]
             require(not bad, f"study.{key}.{family}", levels,
                     f"{what} (not {bad[0]!r})" if bad else what)
+        require_list("study.graded_drivers", self.graded_drivers, "drivers")
         require(set(self.graded_drivers) <= set(DRIVERS), "study.graded_drivers",
                 self.graded_drivers, f"a subset of {DRIVERS}")
 

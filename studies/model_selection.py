@@ -39,7 +39,7 @@ from hmmskill.offline import offline_errors
 from hmmskill.similarity import similarity, split_subsequences, symmetric_similarity
 
 from .app import RunContext
-from .config import require
+from .config import require, require_list
 from .driving_data import (
     DRIVERS,
     DrivingSettings,
@@ -78,10 +78,10 @@ class ModelSelectionStudy(DrivingSettings):
 
     def __post_init__(self):
         super().__post_init__()
-        for key in ("prev_states_grid", "hidden_units_grid"):
-            values = getattr(self, key)
-            require(len(values) > 0 and min(values) >= (0 if "prev" in key else 1),
-                    f"study.{key}", values, "a non-empty list of sizes")
+        require_list("study.prev_states_grid", self.prev_states_grid, "sizes >= 0",
+                     lambda v: v >= 0)
+        require_list("study.hidden_units_grid", self.hidden_units_grid, "sizes >= 1",
+                     lambda v: v >= 1)
         for key in ("threshold", "width"):
             require(getattr(self.offline, key) > 0, f"study.offline.{key}",
                     getattr(self.offline, key), "> 0")

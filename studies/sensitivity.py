@@ -28,7 +28,14 @@ from hmmskill.similarity import bootstrap_similarity, similarity, symmetric_simi
 from hmmskill.worlds import difference as toy
 
 from .app import RunContext
-from .config import EncoderConfig, HMMConfig, block_text, check_block, require, require_positive
+from .config import (
+    EncoderConfig,
+    HMMConfig,
+    block_text,
+    check_block,
+    require_list,
+    require_positive,
+)
 from .driving_data import (
     DRIVERS,
     DrivingSettings,
@@ -71,15 +78,12 @@ class SensitivityStudy(DrivingSettings):
         require_positive("study", self, "n_boot", "n_inits")
         check_block("study.bootstrap_block", self.bootstrap_block)
         for key in ("n_states_grid", "n_levels_grid", "window_grid"):
-            require(len(getattr(self, key)) > 0 and min(getattr(self, key)) >= 2,
-                    f"study.{key}", getattr(self, key), "a non-empty list of ints >= 2")
+            require_list(f"study.{key}", getattr(self, key), "ints >= 2", lambda v: v >= 2)
         for key in ("subsequence_grid", "toy_subsequence_grid"):
-            require(len(getattr(self, key)) > 0 and min(getattr(self, key)) >= 0,
-                    f"study.{key}", getattr(self, key), "a non-empty list of lengths "
-                    "(0: each recording whole)")
-        grid = self.training_fraction_grid
-        require(len(grid) > 0 and all(0 < f <= 1 for f in grid),
-                "study.training_fraction_grid", grid, "a non-empty list in (0, 1]")
+            require_list(f"study.{key}", getattr(self, key),
+                         "lengths >= 0 (0: each recording whole)", lambda v: v >= 0)
+        require_list("study.training_fraction_grid", self.training_fraction_grid,
+                     "fractions in (0, 1]", lambda v: 0 < v <= 1)
 
 
 SCHEMA = SensitivityStudy

@@ -1,6 +1,7 @@
 """The Hydra app: config composition and validation, a real multirun, report, cache, toy."""
 
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -13,7 +14,7 @@ from hydra import compose, initialize_config_dir
 from hmmskill.io.cache import ArrayCache
 from hmmskill.io.recording import read_row_counts
 from hmmskill.worlds import difference as toy
-from studies.app import resolve
+from studies.app import InputError, resolve
 from studies.config import register, study_modules
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -71,6 +72,28 @@ def test_bad_overrides_fail_before_work_with_a_clear_message(tmp_path, override,
     assert message in proc.stderr + proc.stdout
     assert not (tmp_path / "run" / "results.csv").exists()
     assert not (tmp_path / "run" / "recording.rrd").exists()
+
+
+@pytest.mark.parametrize("study, override, message", [
+    ("sensitivity", "study.n_states_grid=[3,3]",
+     "study.n_states_grid must be a list of distinct ints >= 2 (3 given twice)"),
+    ("sensitivity", "study.training_fraction_grid=[0.5,nan]",
+     "study.training_fraction_grid must be a list of fractions in (0, 1] (not nan)"),
+    ("sm2_cartesian", "study.budget.levels=[4,4,8]",
+     "study.budget.levels must be a list of distinct codebook sizes >= 2 (4 given twice)"),
+    ("sm2_cartesian", "study.monitor.compare=[increment,increment]",
+     "study.monitor.compare must be a list of distinct detectors ('increment' given twice)"),
+    ("sm2_cartesian", "study.monitor.curve_budgets=[0.5,nan]",
+     "study.monitor.curve_budgets must be a list of alarms per minute > 0 (not nan)"),
+    ("model_selection", "study.hidden_units_grid=[4,2,4]",
+     "study.hidden_units_grid must be a list of distinct sizes >= 1 (4 given twice)"),
+    ("model_selection", "study.prev_states_grid=[]",
+     "study.prev_states_grid must be a non-empty list of sizes >= 0"),
+    ("measures", "study.graded_drivers=[stan,stan]", "('stan' given twice)"),
+])
+def test_lists_of_settings_are_distinct_and_finite_before_work(study, override, message):
+    with pytest.raises(InputError, match=re.escape(message)):
+        resolve(composed(f"study={study}", "scale=smoke", override))
 
 
 def test_toy_rms_against_hand_computed_values():

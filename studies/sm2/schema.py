@@ -10,7 +10,14 @@ from hmmskill.spectra import SPECTRA
 from hmmskill.worlds import sm2
 from hmmskill.worlds.sm2 import closed_loop
 
-from ..config import EncoderConfig, HMMConfig, check_model, require, require_positive
+from ..config import (
+    EncoderConfig,
+    HMMConfig,
+    check_model,
+    require,
+    require_list,
+    require_positive,
+)
 
 RANK_BY = ("total", "per_symbol")
 #: What the corrector gives the arm while its monitor flags (`CorrectionConfig.policy`).
@@ -69,10 +76,8 @@ class MonitorConfig:
         for key, value in (("encoding", self.encoding), *(("encodings", e)
                                                           for e in self.encodings)):
             require(value in SPECTRA, f"study.monitor.{key}", value, f"one of {SPECTRA}")
-        require(len(set(self.encodings)) == len(self.encodings), "study.monitor.encodings",
-                self.encodings, "distinct values")
-        require(len(set(self.compare)) == len(self.compare), "study.monitor.compare",
-                self.compare, "distinct values")
+        require_list("study.monitor.encodings", self.encodings, "encodings")
+        require_list("study.monitor.compare", self.compare, "detectors")
         require(self.baseline_ridge > 0, "study.monitor.baseline_ridge",
                 self.baseline_ridge, "> 0")
         for key, value in (("detector", self.detector), *(("compare", d) for d in self.compare)):
@@ -83,8 +88,8 @@ class MonitorConfig:
         require(self.drift >= 0, "study.monitor.drift", self.drift, ">= 0")
         require_positive("study.monitor", self, "alarms_per_minute", "background_states",
                          "max_substates", "tolerance")
-        require(len(self.curve_budgets) > 0 and min(self.curve_budgets) > 0,
-                "study.monitor.curve_budgets", self.curve_budgets, "a list of values > 0")
+        require_list("study.monitor.curve_budgets", self.curve_budgets,
+                     "alarms per minute > 0", lambda v: v > 0)
 
     def build(self, detector: str, random_state: int,
               alarms_per_minute: float | None = None) -> MistakeMonitor:
@@ -109,8 +114,8 @@ class BudgetConfig:
     symbols_per_parameter: float = 10.0
 
     def __post_init__(self):
-        require(len(self.levels) > 0 and min(self.levels) >= 2, "study.budget.levels",
-                self.levels, "a list of codebook sizes >= 2")
+        require_list("study.budget.levels", self.levels, "codebook sizes >= 2",
+                     lambda v: v >= 2)
         require_positive("study.budget", self, "symbols_per_parameter")
 
 
