@@ -184,6 +184,21 @@ def check_model(study, prefix: str = "study") -> None:
         require(hmm.floor < 1.0 / encoder.n_levels, f"{prefix}.hmm.floor", hmm.floor,
                 f"< 1 / {prefix}.encoder.n_levels = {1.0 / encoder.n_levels:g} (a floor "
                 "that high makes every output probability uniform)")
+        for key, sizes in _other_codebook_sizes(study):
+            require(all(m * hmm.floor < 1 for m in sizes), f"{prefix}.{key}", sizes,
+                    f"codebook sizes below 1 / {prefix}.hmm.floor = {1 / hmm.floor:g} "
+                    "(with more levels the floor makes every output probability uniform)")
+
+
+def _other_codebook_sizes(study):
+    """The codebook sizes a study tries besides its encoder's: (key, sizes) pairs."""
+    budget, monitor = getattr(study, "budget", None), getattr(study, "monitor", None)
+    if getattr(budget, "levels", None):
+        yield "budget.levels", list(budget.levels)
+    if getattr(monitor, "n_levels", None):
+        yield "monitor.n_levels", [monitor.n_levels]
+    if getattr(study, "n_levels_grid", None):
+        yield "n_levels_grid", list(study.n_levels_grid)
 
 
 def _count(trajectories) -> str:
@@ -191,14 +206,21 @@ def _count(trajectories) -> str:
 
 
 def check_codebook(encoder, trajectories: list[np.ndarray], key: str,
-                   columns: list[str] | None = None) -> None:
+                   columns: list[str] | None = None, levels_key="study.encoder.n_levels",
+                   window_key="study.encoder.window") -> None:
     """Before any fitting: can ``encoder`` (an EncoderConfig) learn its codebook here?
 
     LBG needs at least ``n_levels`` distinct spectra per codebook; a source that is
     constant, or too short, or a codebook larger than the data's variety, fails with a
-    ValueError naming ``key`` and the setting. The spectra are computed as the encoder
-    would (normalized, windowed), which costs a fraction of the fit.
+    ValueError naming ``key`` and the setting (``levels_key``, ``window_key``: the
+    config keys that set them). The spectra are computed as the encoder would
+    (normalized, windowed), which costs a fraction of the fit.
     """
+    short = [i for i, x in enumerate(trajectories) if len(x) < encoder.window]
+    if short:
+        raise ValueError(f"{key}: {window_key}={encoder.window} is longer than trajectory "
+                         f"{short[0] + 1} ({len(trajectories[short[0]])} samples): no "
+                         "window fits; lower the window")
     pooled = np.concatenate(trajectories, axis=0)
     normalizer = Normalizer().fit(trajectories)
     if normalizer.constant_.all():
@@ -218,7 +240,7 @@ def check_codebook(encoder, trajectories: list[np.ndarray], key: str,
             raise ValueError(
                 f"{key}: has {distinct} distinct spectra{where} ({len(vectors)} windows of "
                 f"{encoder.window} samples in {_count(trajectories)}), fewer than "
-                f"study.encoder.n_levels={encoder.n_levels}: LBG cannot fill that many "
+                f"{levels_key}={encoder.n_levels}: LBG cannot fill that many "
                 "codewords; lower n_levels or give more (or more varied) data")
 
 

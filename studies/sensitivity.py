@@ -27,12 +27,13 @@ from hmmskill.metrics import free_parameters
 from hmmskill.similarity import bootstrap_similarity, similarity, symmetric_similarity
 from hmmskill.worlds import difference as toy
 
-from .app import RunContext
+from .app import InputError, RunContext
 from .config import (
     EncoderConfig,
     HMMConfig,
     block_text,
     check_block,
+    check_codebook,
     require_list,
     require_positive,
 )
@@ -119,7 +120,8 @@ def blueprint() -> rrb.Blueprint:
 
 def run(study: SensitivityStudy, ctx: RunContext) -> None:
     records = []
-    for world in (_driving_world(study, ctx), _toy_world(study, ctx)):
+    toy_world = _toy_world(study, ctx)  # first: its grids are checked in a second
+    for world in (_driving_world(study, ctx), toy_world):
         memo = {}
         for choice in CHOICES:
             for value in _grid(study, world, choice):
@@ -146,10 +148,26 @@ def _grid(study, world: World, choice: str) -> list:
     return list(getattr(study, f"{choice}_grid"))
 
 
+def check_grids(study: SensitivityStudy, encoder: EncoderConfig, sources: list,
+                what: str) -> None:
+    """Every codebook size and window of the grids can be learned from ``sources`` (the
+    data the encoder fits on): checked as soon as they exist, before any training."""
+    try:
+        for levels in study.n_levels_grid:
+            check_codebook(replace(encoder, n_levels=levels), sources, what,
+                           levels_key="study.n_levels_grid")
+        for window in study.window_grid:
+            check_codebook(replace(encoder, window=window), sources, what,
+                           window_key="study.window_grid")
+    except ValueError as exc:
+        raise InputError(str(exc)) from exc
+
+
 def _driving_world(study: SensitivityStudy, ctx: RunContext) -> World:
-    sets = {}
+    sets = {name: [source_drive(study, name, ctx).commands] for name in DRIVERS}
+    check_grids(study, study.encoder, [sets[name][0] for name in DRIVERS],
+                "the drivers' source drives")
     for name in DRIVERS:
-        sets[name] = [source_drive(study, name, ctx).commands]
         sets[f"{name}_fresh"] = [reference_drive(study, name, ctx).commands]
         if study.learned_models:
             sets[f"{name}_model"] = [train_model(study, name, ctx).test.commands]
@@ -165,6 +183,7 @@ def _toy_world(study: SensitivityStudy, ctx: RunContext) -> World:
     sets = {name: as_runs(toy.simulate(toy.COEFFICIENTS[name.removesuffix("_fresh")],
                                        toy_inputs(world, ctx, name)))
             for name in ("system", "system_fresh", *TOY_MODELS)}
+    check_grids(study, world.encoder, list(sets["system"]), "the toy system's runs")
     pairs = tuple(("system", name) for name in ("system_fresh", *TOY_MODELS))
     return World("toy", sets, ("system",), pairs, world.encoder, world.hmm,
                  world.subsequence, list(study.toy_subsequence_grid), lambda name: "hmm")

@@ -2,6 +2,7 @@
 setting against study=toy's own sigma."""
 
 import os
+import re
 import subprocess
 import sys
 
@@ -105,3 +106,22 @@ def test_base_setting_reproduces_the_toy_study(tmp_path_factory, run):
     for name in ("system_fresh", "model1", "model2", "model3"):
         assert value(rows, f"sensitivity/init/0/toy/{name}/system") == \
             pytest.approx(value(toy_rows, f"sigma/{name}"), rel=1e-9)
+
+
+@pytest.mark.parametrize("override, message", [
+    ("study.n_levels_grid=[16,5000]", "the toy system's runs: has 444 distinct spectra"
+     r".* fewer than study.n_levels_grid=5000"),
+    ("study.window_grid=[8,100000]",
+     "the toy system.s runs: study.window_grid=100000 is longer than trajectory 1 "
+     r"\(600 samples\)"),
+])
+def test_grids_larger_than_the_data_fail_before_any_training(tmp_path, override, message):
+    proc = subprocess.run([sys.executable, "-m", "studies", "study=sensitivity",
+                           "scale=smoke", override, f"hydra.run.dir={tmp_path / 'run'}",
+                           f"cache_dir={tmp_path / 'cache'}"], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode != 0
+    assert re.search("error: " + message, proc.stderr), proc.stderr[-2000:]
+    assert "Traceback" not in proc.stderr
+    assert not (tmp_path / "run" / "results.csv").exists()
+    assert not (tmp_path / "cache").exists()  # nothing was simulated or trained yet

@@ -90,6 +90,10 @@ def test_bad_overrides_fail_before_work_with_a_clear_message(tmp_path, override,
     ("model_selection", "study.prev_states_grid=[]",
      "study.prev_states_grid must be a non-empty list of sizes >= 0"),
     ("measures", "study.graded_drivers=[stan,stan]", "('stan' given twice)"),
+    ("sm2_cartesian", "study.budget.levels=[2,100000]",
+     "study.budget.levels must be codebook sizes below 1 / study.hmm.floor = 10000"),
+    ("sensitivity", "study.n_levels_grid=[16,100000]",
+     "study.n_levels_grid must be codebook sizes below 1 / study.hmm.floor"),
 ])
 def test_lists_of_settings_are_distinct_and_finite_before_work(study, override, message):
     with pytest.raises(InputError, match=re.escape(message)):
