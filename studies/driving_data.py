@@ -137,6 +137,10 @@ class DrivingSettings:
             CascadeNetwork(**self.cascade)
         except (TypeError, ValueError) as exc:
             raise ValueError(f"study.cascade: {exc}") from exc
+        for key in ("drive_minutes", "validation_minutes"):
+            steps = self.steps(getattr(self, key))
+            require(self.encoder.window <= steps, "study.encoder.window", self.encoder.window,
+                    f"<= the {steps} steps of study.{key} = {getattr(self, key):g} min")
         for name, driver in self.drivers.items():
             require_positive(f"study.drivers.{name}", driver, "hidden_units",
                              "prev_commands")

@@ -102,6 +102,11 @@ class MeasuresStudy(DrivingSettings):
     def __post_init__(self):
         super().__post_init__()
         require_positive("study", self, "toy_heldout_runs", "heldout_pieces", "jr_sequences")
+        piece = self.n_steps // 2 // self.heldout_pieces  # the late half of a graded drive
+        require(piece >= self.encoder.window, "study.heldout_pieces", self.heldout_pieces,
+                f"at most {self.n_steps // 2 // self.encoder.window} (pieces of the "
+                f"{self.n_steps // 2} late steps of a graded drive, each at least "
+                f"study.encoder.window = {self.encoder.window} steps)")
         for key, families, unchanged in (("toy_levels", TOY_FAMILIES, {}),
                                          ("driver_levels", DRIVER_FAMILIES, UNCHANGED)):
             for family, levels in getattr(self, key).items():

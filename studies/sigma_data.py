@@ -54,6 +54,8 @@ class ToyWorld:
         require_positive("study.toy", self, "n_runs", "run_steps", "input_std", "subsequence")
         require(0 <= self.input_correlation < 1, "study.toy.input_correlation",
                 self.input_correlation, "in [0, 1)")
+        require(self.run_steps >= self.encoder.window, "study.toy.run_steps", self.run_steps,
+                f">= study.toy.encoder.window = {self.encoder.window} (one window a run)")
 
 
 def toy_inputs(world, ctx: RunContext, purpose: str,
