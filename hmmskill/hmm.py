@@ -206,6 +206,11 @@ class DiscreteHMM(Estimator):
             raise ValueError(f"topology must be one of {TOPOLOGIES}, got {s['topology']!r}")
         if not is_int(s["max_jump"]) or s["max_jump"] < 1:
             raise ValueError(f"max_jump must be an int >= 1, got {s['max_jump']!r}")
+        seed = s["random_state"]
+        if not (seed is None or isinstance(seed, (np.random.Generator, np.random.SeedSequence))
+                or is_int(seed) and seed >= 0):
+            raise ValueError(f"random_state must be None, an int >= 0 or a numpy Generator, "
+                             f"got {seed!r}")
         if s["backend"] not in BACKENDS:
             raise ValueError(f"backend must be one of {BACKENDS}, got {s['backend']!r}")
         for name in ("n_iter", "n_init"):
@@ -675,6 +680,8 @@ class DiscreteHMM(Estimator):
     def load(cls, path: str | os.PathLike) -> DiscreteHMM:
         """Read a model written by ``save``; a corrupt or foreign file is a ValueError."""
         def unreadable(exc):
+            if "pickle" in str(exc):  # numpy's advice to load it with pickle: never that
+                exc = "it holds pickled Python objects, which a saved model never does"
             return ValueError(f"{path} is not a readable hmmskill model file: {exc}")
 
         try:

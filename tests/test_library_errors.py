@@ -80,6 +80,26 @@ def test_load_rejects_a_plain_npy_and_missing_arrays(tmp_path):
         DiscreteHMM.load(tmp_path / "absent.npz")
 
 
+def test_load_of_pickled_data_never_advises_pickle(tmp_path):
+    np.save(tmp_path / "objects.npy", np.array([{"a": 1}], dtype=object))
+    (tmp_path / "objects.npy").rename(tmp_path / "objects.npz")
+    with pytest.raises(ValueError, match="holds pickled Python objects") as error:
+        DiscreteHMM.load(tmp_path / "objects.npz")
+    assert "allow_pickle" not in str(error.value)
+
+
+def test_save_into_a_folder_or_under_a_file_names_the_path_given(tmp_path):
+    hmm, _ = saved_arrays(tmp_path)
+    with pytest.raises(IsADirectoryError, match=f"cannot write {tmp_path}: it is a folder"):
+        hmm.save(tmp_path)
+    (tmp_path / "plain").write_text("x")
+    target = tmp_path / "plain" / "sub" / "model.npz"
+    with pytest.raises(NotADirectoryError,
+                       match=f"cannot write {target}: {tmp_path / 'plain'} is a file"):
+        hmm.save(target)
+    assert not list(tmp_path.rglob("*.part"))  # no temporary file left behind
+
+
 def test_a_bakis_file_with_backward_transitions_is_rejected(tmp_path):
     _, arrays = saved_arrays(tmp_path)
     A = arrays["transmat"].copy()
@@ -124,6 +144,9 @@ def test_bakis_jumps_beyond_max_jump_are_rejected_when_set_by_hand():
     ({"n_states": 3, "n_symbols": 4, "params": "stx"}, "params must be a string of the letters"),
     ({"n_states": 3, "n_symbols": 4, "init_params": None}, "init_params must be a string"),
     ({"n_states": 3, "n_symbols": 4, "backend": "cuda"}, "backend must be one of"),
+    ({"n_states": 5, "n_symbols": 8, "random_state": -1},
+     "random_state must be None, an int >= 0 or a numpy Generator, got -1"),
+    ({"n_states": 5, "n_symbols": 8, "random_state": 0.5}, "random_state must be None"),
 ])
 def test_bad_settings_name_the_argument(kwargs, message):
     with pytest.raises(ValueError, match=message):
