@@ -10,6 +10,7 @@ from __future__ import annotations
 import hashlib
 import logging
 import os
+import shutil
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -89,9 +90,30 @@ def _progress_line(hydra) -> None:
     set_job(f"job {num}: ", num % parallel if n_jobs is not None else None)
 
 
+#: what a run writes in its folder (besides Hydra's .hydra/ and study.log)
+RUN_OUTPUTS = ("results.csv", "report.md", "recording.rrd", "*.csv", "figures")
+
+
+def _clear_earlier_results(output_dir: Path) -> None:
+    """A run into a used folder first removes the earlier run's outputs, so that a
+    rerun that fails (even on its settings) leaves no results that do not match the
+    config Hydra has just written there."""
+    earlier = sorted({p for pattern in RUN_OUTPUTS for p in output_dir.glob(pattern)})
+    if not earlier:
+        return
+    log.info("%s held an earlier run's outputs: removed (%s)", output_dir,
+             ", ".join(p.name for p in earlier))
+    for path in earlier:
+        if path.is_dir():
+            shutil.rmtree(path)
+        else:
+            path.unlink()
+
+
 def run_study(cfg: DictConfig) -> Path:
-    study, scale = resolve(cfg)
     output_dir = Path(HydraConfig.get().runtime.output_dir)
+    _clear_earlier_results(output_dir)  # Hydra has written this run's config already
+    study, scale = resolve(cfg)
     _progress_line(HydraConfig.get())
     module = study_modules()[study.name]
     log.info("study %s at scale %s, seed %d -> %s", study.name, scale.name, cfg.seed,

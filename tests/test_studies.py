@@ -105,6 +105,20 @@ def test_lists_of_settings_are_distinct_and_finite_before_work(study, override, 
         resolve(composed(f"study={study}", "scale=smoke", override))
 
 
+def test_a_failed_rerun_into_a_used_folder_leaves_no_earlier_results(tmp_path):
+    run = tmp_path / "run"
+    first = run_app("study=toy", "scale=smoke", f"hydra.run.dir={run}", cwd=tmp_path)
+    assert first.returncode == 0, first.stderr[-2000:]
+    (run / "notes.txt").write_text("mine")
+    assert (run / "results.csv").is_file() and (run / "figures").is_dir()
+    again = run_app("study=toy", "scale=smoke", "study.n_runs=-3", f"hydra.run.dir={run}",
+                    cwd=tmp_path)
+    assert again.returncode != 0 and "study.n_runs must be > 0" in again.stderr
+    left = sorted(p.name for p in run.iterdir())
+    assert left == [".hydra", "notes.txt", "study.log"]  # a user's own file stays
+    assert "held an earlier run's outputs: removed" in (run / "study.log").read_text()
+
+
 def test_toy_rms_against_hand_computed_values():
     table = toy.table1(corrected=True)
     # Model errors are 0.01 * (y(k) - y(k-1)) or sums like it, row by row, by hand:
