@@ -42,6 +42,7 @@ hydra:
         data.columns=[a,b]          signals by name (default: every column but the time)
         data.time_column=time       null if the files have none; rates must agree
         data.rate_tolerance=1e-3    relative deviation allowed in the time steps
+        data.outlier_ratio=1e6      a sample this many robust spreads from its median is an error (null: accept)
         data.names=[time,a,b]       column names of unnamed .npy / 2-D .npz arrays
         data.skip_short=false       true: skip files shorter than one window
         data.labels=FILE            rank: CSV of trajectory (file stem), label

@@ -27,7 +27,13 @@ import rerun.blueprint as rrb
 from hmmskill.io.atomic import atomic_path
 from hmmskill.io.figures import similarity_heatmap
 from hmmskill.io.progress import progress
-from hmmskill.io.trajectories import Trajectory, TrajectoryError, describe_row, load_set
+from hmmskill.io.trajectories import (
+    OUTLIER_RATIO,
+    Trajectory,
+    TrajectoryError,
+    describe_row,
+    load_set,
+)
 from hmmskill.metrics import free_parameters, parameter_budget
 from hmmskill.similarity import (
     bootstrap_similarity,
@@ -78,6 +84,8 @@ class DataConfig:
     be uniformly sampled within ``rate_tolerance``, and the same rate in every set.
     ``names``: column names for unnamed ``.npy`` / 2-D ``.npz`` arrays. ``skip_short``:
     skip (with a warning) rather than reject trajectories shorter than one window.
+    ``outlier_ratio``: a sample further than this many robust spreads from its column's
+    median is an error naming file, row and column (null: accept every sample).
     """
 
     source: Any = "examples/demos"
@@ -86,11 +94,14 @@ class DataConfig:
     names: Optional[List[str]] = None
     rate_tolerance: float = 1e-3
     skip_short: bool = False
+    outlier_ratio: Optional[float] = OUTLIER_RATIO
 
     def __post_init__(self):
         _require_spec("study.data.source", self.source)
         require(self.rate_tolerance >= 0, "study.data.rate_tolerance", self.rate_tolerance,
                 ">= 0")
+        require(self.outlier_ratio is None or self.outlier_ratio > 0,
+                "study.data.outlier_ratio", self.outlier_ratio, "> 0, or null (no check)")
         for key in ("columns", "names"):
             value = getattr(self, key)
             require(value is None or (len(value) > 0 and len(set(value)) == len(value)),
@@ -175,7 +186,8 @@ def load_sets(data: DataConfig, specs: dict[str, Any], window: int
     for name, spec in specs.items():
         key = "study.data.source" if name == SOURCE else f"study.data.compare.{name}"
         trajectories = load_set(spec, columns, data.time_column, name=key,
-                                rate_tolerance=data.rate_tolerance, names=data.names)
+                                rate_tolerance=data.rate_tolerance, names=data.names,
+                                outlier_ratio=data.outlier_ratio)
         check_unique_names(trajectories, key)
         if sets:
             _check_rate(trajectories, sets[SOURCE][0], data.rate_tolerance)

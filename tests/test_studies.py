@@ -97,6 +97,8 @@ def test_bad_overrides_fail_before_work_with_a_clear_message(tmp_path, override,
     ("measures", "study.toy.run_steps=10",
      "study.toy.run_steps must be >= study.toy.encoder.window = 16 (one window a run)"),
     ("measures", "study.heldout_pieces=100000", "study.heldout_pieces must be at most 93 "),
+    ("validate", "study.data.outlier_ratio=0",
+     "study.data.outlier_ratio must be > 0, or null (no check), got 0"),
     ("sensitivity", "study.n_levels_grid=[16,100000]",
      "study.n_levels_grid must be codebook sizes below 1 / study.hmm.floor"),
 ])

@@ -13,6 +13,7 @@ from hmmskill.io.trajectories import (
     load_set,
     load_trajectory,
     resolve_spec,
+    robust_scale,
     save_trajectory,
 )
 
@@ -489,3 +490,36 @@ def test_written_file_has_ordinary_permissions(tmp_path):
     os.chmod(path, 0o640)
     save(path, seed=1)
     assert path.stat().st_mode & 0o777 == 0o640
+
+
+def test_a_sample_off_by_orders_of_magnitude_is_named_unless_accepted(tmp_path):
+    rng = np.random.default_rng(0)
+    table = {"steer": rng.normal(size=500), "pedal": np.where(rng.random(500) < 0.7, 1.0, -1.0)}
+    table["steer"][321] = 1e100  # a glitch: within LARGEST, so only this rule sees it
+    save_trajectory(tmp_path / "a.csv", np.column_stack(list(table.values())), list(table))
+    with pytest.raises(TrajectoryError, match=r"a\.csv: data row 322 \(line 323 .*column "
+                                              r"'steer': the value 1e\+100 is .* outlier_ratio"):
+        load_trajectory(tmp_path / "a.csv")
+    accepted = load_trajectory(tmp_path / "a.csv", outlier_ratio=None)
+    assert accepted.data[321, 0] == 1e100
+    with pytest.raises(ValueError, match="outlier_ratio must be > 0 or None"):
+        load_trajectory(tmp_path / "a.csv", outlier_ratio=0)
+
+
+@pytest.mark.parametrize("column", [
+    np.where(np.arange(1000) % 3 == 0, 4000.0, -3000.0),          # a bang-bang pedal
+    np.where(np.arange(1000) == 500, 1.0, 0.0),                    # one event in 1000
+    np.random.default_rng(1).standard_cauchy(1000),                # a heavy tail
+    np.r_[np.zeros(995), np.full(5, 7.0)],                         # rare, all alike
+])
+def test_ordinary_signals_are_not_outliers(tmp_path, column):
+    np.save(tmp_path / "a.npy", column[:, None])
+    assert load_trajectory(tmp_path / "a.npy").data.shape == (1000, 1)
+
+
+def test_robust_scale_ignores_a_few_wild_samples():
+    x = np.random.default_rng(2).normal(size=(2000, 1))
+    wild = x.copy()
+    wild[::400] = 1e9  # five samples
+    assert robust_scale(wild)[0] == pytest.approx(robust_scale(x)[0], rel=0.05)
+    assert robust_scale(x)[0] == pytest.approx(1.0, rel=0.1)  # a normal's sigma

@@ -19,7 +19,9 @@ its steps must be increasing and uniform within a relative tolerance, and give
 Every data problem raises ``TrajectoryError`` while loading, before any training,
 with a message that names the file and, where it applies, the row and column. Besides
 NaN and inf, a value larger in magnitude than ``LARGEST`` is refused: its square (a
-variance, a power spectrum) would overflow to inf and silently erase the signal. Rows
+variance, a power spectrum) would overflow to inf and silently erase the signal; and so
+is a sample more than ``OUTLIER_RATIO`` robust spreads from its column's median (a MAD
+rule, ``robust_scale``: one glitch moves every sigma), unless ``outlier_ratio`` allows it. Rows
 are counted from 1 over data rows; for CSV the message also gives the file's line
 (the header being line 1), which is the row a spreadsheet shows.
 """
@@ -38,7 +40,7 @@ import zipfile
 import zlib
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, replace
-from numbers import Integral
+from numbers import Integral, Real
 from pathlib import Path
 
 import numpy as np
@@ -51,6 +53,10 @@ SUFFIXES = (".csv", ".npy", ".npz", ".parquet")
 #: The largest magnitude a cell may have: its square summed over 1e8 samples (the
 #: normalizer's variance) stays below the float64 maximum of 1.8e308.
 LARGEST = 1e150
+#: A sample this many robust spreads from its column's median is refused by default
+#: (``load_trajectory``'s ``outlier_ratio``): six orders of magnitude, far beyond any
+#: heavy tail of a recorded signal, and what a unit slip or a glitch gives.
+OUTLIER_RATIO = 1e6
 #: the header of an index column that pandas' ``to_csv`` writes (or reads back)
 _INDEX_NAME = re.compile(r"|Unnamed: \d+")
 
@@ -360,12 +366,47 @@ def _sample_rate(path: Path, time: np.ndarray, column: str, tolerance: float) ->
     return (len(time) - 1) / float(time[-1] - time[0])
 
 
+def robust_scale(values: np.ndarray) -> np.ndarray:
+    """Each column's spread, robust to a few wild samples: the larger of two estimates
+    of a normal's standard deviation, 1.4826 MAD and the 1-99% range over 4.653 (the
+    second is not 0 for a column that takes two values, one of them in most samples);
+    where both are 0 (a column constant but for under 1% of its samples), the median
+    departure of the samples that differ from the median."""
+    median = np.median(values, axis=0)
+    departure = np.abs(values - median)
+    low, high = np.percentile(values, [1, 99], axis=0)
+    scale = np.maximum(1.4826 * np.median(departure, axis=0), (high - low) / 4.653)
+    for j in np.flatnonzero(scale == 0):
+        moved = departure[:, j][departure[:, j] > 0]
+        scale[j] = np.median(moved) if len(moved) else 0.0
+    return scale
+
+
+def _check_outliers(path: Path, values: np.ndarray, columns, ratio: float | None) -> None:
+    """Raise for the first sample further from its column's median than ``ratio`` times
+    the column's robust scale: a value off by orders of magnitude (a unit slip, a
+    sensor glitch) that would silently move every spectrum and sigma."""
+    if ratio is None or len(values) == 0:
+        return
+    median, scale = np.median(values, axis=0), robust_scale(values)
+    wild = (np.abs(values - median) > ratio * scale) & (scale > 0)
+    if wild.any():
+        i, j = np.argwhere(wild)[0]
+        raise TrajectoryError(
+            f"{path}: {describe_row(path, i)}, column {columns[j]!r}: the value "
+            f"{float(values[i, j])!r} is {abs(values[i, j] - median[j]) / scale[j]:.3g} "
+            f"times the column's robust spread ({scale[j]:.6g}) from its median "
+            f"({median[j]:.6g}), beyond outlier_ratio {ratio:g}: fix the sample, or "
+            "accept such samples with a larger outlier_ratio (None: no check)")
+
+
 def load_trajectory(
     path: PathLike,
     columns: Sequence[str] | None = None,
     time_column: str | None = None,
     rate_tolerance: float = 1e-3,
     names: Sequence[str] | None = None,
+    outlier_ratio: float | None = OUTLIER_RATIO,
 ) -> Trajectory:
     """Read one trajectory file, checked; see the module docstring for the formats.
 
@@ -373,12 +414,18 @@ def load_trajectory(
     column). ``time_column`` is split off into ``time`` and gives ``sample_rate``; its
     steps may deviate from the median step by ``rate_tolerance`` (relative).
     ``names`` names the columns of unnamed arrays (``.npy``, 2-D ``.npz``).
+    ``outlier_ratio``: a signal sample further than this many robust spreads
+    (``robust_scale``) from its column's median is an error (None: accept any).
     """
     path = Path(path)
     columns = _names(columns, "columns")
     names = _names(names, "names")
     if not rate_tolerance >= 0:
         raise ValueError(f"rate_tolerance must be >= 0, got {rate_tolerance!r}")
+    if outlier_ratio is not None and not (isinstance(outlier_ratio, Real)
+                                          and not isinstance(outlier_ratio, bool)
+                                          and outlier_ratio > 0):
+        raise ValueError(f"outlier_ratio must be > 0 or None, got {outlier_ratio!r}")
     if columns is not None and time_column in columns:
         raise ValueError(f"columns {columns!r} include the time_column {time_column!r}")
     reader = _READERS.get(path.suffix.lower())
@@ -400,11 +447,13 @@ def load_trajectory(
     if time_column is not None:
         time, values = values[:, 0].copy(), values[:, 1:]
         rate = _sample_rate(path, time, time_column, rate_tolerance)
+    signals = tuple(selected[1:] if time_column is not None else selected)
+    _check_outliers(path, values, signals, outlier_ratio)
     return Trajectory(
         name=path.stem,
         path=path,
         data=np.ascontiguousarray(values, dtype=np.float64),
-        columns=tuple(selected[1:] if time_column is not None else selected),
+        columns=signals,
         sample_rate=rate,
         time=time,
     )
@@ -486,12 +535,14 @@ def load_set(
     name: str = "spec",
     rate_tolerance: float = 1e-3,
     names: Sequence[str] | None = None,
+    outlier_ratio: float | None = OUTLIER_RATIO,
 ) -> list[Trajectory]:
     """Read every file a spec names (see ``resolve_spec``), sorted by path, all checked.
 
     All files must have the first file's columns (matched by name), at least
     ``min_length`` rows (e.g. one spectral window), and, with a ``time_column``,
-    sample rates within ``rate_tolerance`` (relative) of the first file's.
+    sample rates within ``rate_tolerance`` (relative) of the first file's; each file's
+    samples within ``outlier_ratio`` robust spreads of its medians (``load_trajectory``).
     """
     if min_length is not None and (
         isinstance(min_length, bool) or not isinstance(min_length, Integral) or min_length < 1
@@ -499,7 +550,8 @@ def load_set(
         raise ValueError(f"min_length must be a positive integer or None, got {min_length!r}")
     trajectories: list[Trajectory] = []
     for path in resolve_spec(spec, name):
-        trajectory = load_trajectory(path, columns, time_column, rate_tolerance, names)
+        trajectory = load_trajectory(path, columns, time_column, rate_tolerance, names,
+                                     outlier_ratio)
         if min_length is not None and len(trajectory) < min_length:
             raise TrajectoryError(
                 f"{path}: has {len(trajectory)} rows, fewer than min_length={min_length}"
