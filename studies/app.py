@@ -7,6 +7,7 @@ written atomically, so an interrupted run leaves none of them half-written.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import logging
 import os
@@ -25,9 +26,10 @@ from hmmskill.io.figures import save_figure
 from hmmskill.io.progress import set_job
 from hmmskill.io.recording import Recording
 from hmmskill.io.results import ResultTable
+from hmmskill.io.trajectories import TrajectoryError
 
-from . import runfolder  # noqa: F401  (registers the ${unique:} and ${safe_name:} resolvers)
 from .config import check_model, study_modules
+from .runfolder import LOCK_NAME  # (importing it registers ${unique:} and ${safe_name:})
 
 log = logging.getLogger(__name__)
 
@@ -110,9 +112,49 @@ def _clear_earlier_results(output_dir: Path) -> None:
             path.unlink()
 
 
+def _check_cache_dir(cfg: DictConfig) -> None:
+    """The cache folder can be made: else an InputError now, not after the simulation."""
+    if not cfg.use_cache:
+        return
+    cache = Path(cfg.cache_dir)
+    for path in (cache, *cache.parents):
+        if path.exists():
+            if not path.is_dir():
+                raise InputError(f"cache_dir={cfg.cache_dir}: {path} is a file, not a "
+                                 "folder")
+            return
+
+
+def _is_fresh(output_dir: Path) -> bool:
+    """Did Hydra make this run folder just now (its config, an empty log, the lock)?"""
+    log_file = output_dir / "study.log"
+    return ({p.name for p in output_dir.iterdir()} <= {".hydra", "study.log", LOCK_NAME}
+            and (not log_file.exists() or log_file.stat().st_size == 0))
+
+
+def _remove_run_folder(output_dir: Path) -> None:
+    """A single run that failed on its settings or data leaves no folder behind (and
+    no empty date folder above it)."""
+    shutil.rmtree(output_dir, ignore_errors=True)
+    with contextlib.suppress(OSError):  # only if empty
+        output_dir.parent.rmdir()
+
+
 def run_study(cfg: DictConfig) -> Path:
     output_dir = Path(HydraConfig.get().runtime.output_dir)
+    fresh = _is_fresh(output_dir) and HydraConfig.get().mode != RunMode.MULTIRUN
+    try:
+        _run(cfg, output_dir)
+    except (InputError, TrajectoryError):  # the user's settings or data: nothing to keep
+        if fresh:
+            _remove_run_folder(output_dir)
+        raise
+    return output_dir
+
+
+def _run(cfg: DictConfig, output_dir: Path) -> None:
     _clear_earlier_results(output_dir)  # Hydra has written this run's config already
+    _check_cache_dir(cfg)
     study, scale = resolve(cfg)
     _progress_line(HydraConfig.get())
     module = study_modules()[study.name]
@@ -128,4 +170,3 @@ def run_study(cfg: DictConfig) -> Path:
     ctx.results.write(output_dir / "results.csv")
     log.info("study %s done in %.1f s: %d results in %s", study.name,
              time.perf_counter() - started, len(ctx.results), output_dir / "results.csv")
-    return output_dir

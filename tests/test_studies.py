@@ -70,8 +70,18 @@ def test_bad_overrides_fail_before_work_with_a_clear_message(tmp_path, override,
     proc = run_app(*args, f"hydra.run.dir={tmp_path / 'run'}", cwd=tmp_path)
     assert proc.returncode != 0
     assert message in proc.stderr + proc.stdout
-    assert not (tmp_path / "run" / "results.csv").exists()
-    assert not (tmp_path / "run" / "recording.rrd").exists()
+    assert not (tmp_path / "run").exists()  # no folder of a run that never started
+
+
+def test_a_cache_dir_that_is_a_file_fails_before_work_leaving_no_folder(tmp_path):
+    (tmp_path / "plain").write_text("x")
+    proc = run_app("study=toy", "scale=smoke", f"cache_dir={tmp_path / 'plain' / 'cache'}",
+                   cwd=tmp_path)
+    assert proc.returncode != 0
+    assert f"error: cache_dir={tmp_path / 'plain' / 'cache'}: {tmp_path / 'plain'} is a " \
+           "file, not a folder" in proc.stderr
+    assert "Traceback" not in proc.stderr
+    assert not (tmp_path / "outputs" / "runs").exists()
 
 
 @pytest.mark.parametrize("study, override, message", [

@@ -22,7 +22,7 @@ window_grid: ${scale:[8,16,32],[16,32]}
 subsequence_grid: ${scale:[50,100,200,0],[40,0]}    # 0: each drive whole (one sequence)
 toy_subsequence_grid: ${scale:[20,40,80,0],[40,0]}  # 0: each toy run whole
 training_fraction_grid: ${scale:[0.25,0.5,1.0],[0.5,1.0]}  # first share of each recording
-n_inits: ${scale:5,2}              # random starts of the HMMs (0: the studies' own seed)
+n_inits: ${scale:5,2}              # random starts of the HMMs (start 0: the studies' own seed)
 learned_models: true               # false: drives only (no cascade training)
 toy:                               # as study=toy
   n_runs: ${scale:20,6}
