@@ -13,6 +13,7 @@ data.compare.policy='rollouts/*.csv'`` reads as a person would write it.
 import logging
 import os
 import re
+import signal
 import sys
 from pathlib import Path
 
@@ -60,14 +61,47 @@ def expand_short_override(arg: str) -> str:
 CONFIG_DIR = str(Path(__file__).resolve().parent / "conf")
 
 
+#: the process the command started in; a launcher's job in another process (submitit,
+#: joblib) that gets SIGTERM ends alone, as a failed job does, and the sweep goes on
+_CLI_PID = [None]
+
+
+class Terminated(BaseException):
+    """SIGTERM (``kill``, ``timeout``, Slurm at a time limit) raised in the job, so that
+    it unwinds as Ctrl-C does: not an Exception, so no ``except Exception`` holds it."""
+
+
+def _raise_terminated(signum, frame):
+    raise Terminated
+
+
+def _stop_on_sigterm() -> None:
+    try:
+        signal.signal(signal.SIGTERM, _raise_terminated)
+    except ValueError:  # not the main thread (a launcher's thread worker): keep the default
+        pass
+
+
 @hydra.main(version_base="1.3", config_path=CONFIG_DIR, config_name="config")
 def main(cfg: DictConfig) -> None:
     # In a sweep, a failed job must not stop the others nor the report (Hydra skips
     # on_multirun_end once a job raises): the job logs why and ends without a
     # results.csv, the report marks it incomplete, and the sweep exits with status 1.
     sweeping = HydraConfig.get().mode == RunMode.MULTIRUN
+    _stop_on_sigterm()
     try:
         run_study(cfg)
+    except (KeyboardInterrupt, Terminated) as exc:
+        # Stopped from outside: everything half-written was removed on the way out
+        # (the recording's .part, the folder's lock); say so in one line, no traceback.
+        what = "terminated (SIGTERM)" if isinstance(exc, Terminated) else "interrupted"
+        folder = HydraConfig.get().runtime.output_dir
+        print(f"{what}: the run in {folder} is incomplete (no results.csv); the same "
+              "command again resumes from the cache", file=sys.stderr)
+        log.error("run %s: incomplete, no results.csv", what)
+        if isinstance(exc, Terminated) and sweeping and os.getpid() != _CLI_PID[0]:
+            return  # a job of its own (a cluster's preemption): the sweep goes on
+        raise SystemExit(143 if isinstance(exc, Terminated) else 130) from None
     except (InputError, TrajectoryError) as exc:
         # A user's mistake, not a bug: one clear line, no traceback, exit status 1.
         print(f"error: {exc}", file=sys.stderr)
@@ -83,7 +117,15 @@ def main(cfg: DictConfig) -> None:
 def cli() -> None:
     """The ``hmmskill`` command (a console script), the same as ``python -m studies``."""
     sys.argv[1:] = [expand_short_override(a) for a in sys.argv[1:]]
-    main()
+    _CLI_PID[0] = os.getpid()
+    _stop_on_sigterm()  # a sweep's launcher process too: it releases its folder
+    try:
+        main()
+    except (KeyboardInterrupt, Terminated) as exc:  # stopped while launching or waiting
+        what = "terminated (SIGTERM)" if isinstance(exc, Terminated) else "interrupted"
+        print(f"{what}: stopped; a sweep's unfinished jobs have no results.csv, and the "
+              "same command again resumes from the cache", file=sys.stderr)
+        raise SystemExit(143 if isinstance(exc, Terminated) else 130) from None
 
 
 if __name__ == "__main__":

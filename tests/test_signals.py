@@ -1,0 +1,76 @@
+"""Runs stopped from outside (SIGTERM from kill, timeout or Slurm; Ctrl-C) end cleanly:
+one line, a non-zero status, nothing half-written, and no lock left behind."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def start(tmp_path, *args):
+    """A smoke driving run; ``args`` (flags first) added in front of its overrides."""
+    return subprocess.Popen([sys.executable, "-m", "studies", *args, "study=driving",
+                             "scale=smoke", f"cache_dir={tmp_path / 'cache'}"], cwd=tmp_path,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True, env=dict(os.environ, MUJOCO_GL="egl"))
+
+
+def wait_for_work(proc, folder: Path, timeout=120.0) -> None:
+    """Until a recording is being written under ``folder``, and a moment more."""
+    end = time.monotonic() + timeout
+    while not list(folder.rglob(".recording.rrd.part")):
+        assert proc.poll() is None, proc.communicate()[1][-2000:]
+        assert time.monotonic() < end, "the run never started its recording"
+        time.sleep(0.1)
+    time.sleep(1.5)
+
+
+def leftovers(folder: Path) -> list[str]:
+    return sorted(p.name for p in folder.rglob("*")
+                  if p.name.endswith(".part") or p.name == ".owner.lock")
+
+
+@pytest.mark.parametrize("signum, status, what", [
+    (signal.SIGTERM, 143, "terminated (SIGTERM)"),
+    (signal.SIGINT, 130, "interrupted"),
+])
+def test_a_stopped_run_says_so_in_one_line_and_leaves_nothing_half_written(
+        tmp_path, signum, status, what):
+    run = tmp_path / "run"
+    proc = start(tmp_path, f"hydra.run.dir={run}")
+    wait_for_work(proc, run)
+    os.kill(proc.pid, signum)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == status
+    assert f"{what}: the run in {run} is incomplete (no results.csv)" in err
+    assert "Traceback" not in err
+    assert not (run / "results.csv").exists()
+    assert leftovers(run) == []
+    assert "incomplete, no results.csv" in (run / "study.log").read_text()
+
+
+def test_a_job_terminated_under_submitit_fails_alone_and_the_sweep_reports(tmp_path):
+    """As Slurm would: SIGTERM to the job's own process, not to the launcher."""
+    sweep = tmp_path / "sweep"
+    proc = start(tmp_path, "--multirun", "hydra/launcher=submitit_local", "seed=0",
+                 f"hydra.sweep.dir={sweep}")
+    wait_for_work(proc, sweep)
+    jobs = subprocess.run(["pgrep", "-P", str(proc.pid)], capture_output=True,
+                          text=True).stdout.split()
+    assert jobs, "submitit_local runs each job in a child process"
+    for pid in jobs:
+        os.kill(int(pid), signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 1
+    assert "1 job(s) of the sweep failed" in err and "Traceback" not in err
+    job = next(sweep.glob("0_driving*"))
+    assert not (job / "results.csv").exists()
+    assert "terminated (SIGTERM)" in (job / "study.log").read_text()
+    assert (sweep / "report.md").is_file()
+    assert leftovers(sweep) == []
