@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import hashlib
 import importlib.util
+import logging
 import os
 import platform
 import sys
@@ -55,6 +56,8 @@ from numba.extending import intrinsic
 
 from . import _kernels
 from .io.atomic import write_text
+
+log = logging.getLogger(__name__)
 
 #: Parts the parallel kernels split the sequences into (fixed, for reproducible sums).
 PARTS = 8
@@ -361,6 +364,14 @@ def kernels(N: int, band: int | None):
     path = _kernel_dir() / f"{name}.py"
     if not path.exists() or path.read_text() != source:
         write_text(path, source)
+    if not list((path.parent / "__pycache__").glob(f"{name}.*.nbi")):
+        # first use on this machine: numba compiles as the kernels are first called,
+        # a pause that grows with the terms written out (measured: 9 s for 20 states,
+        # 16 s for 40, minutes for hundreds); say so, so it is not taken for a hang
+        log.info("compiling the forward-backward kernels for %d states (%s, %d KB of "
+                 "source): once per machine, it can take a while", N,
+                 "all transitions" if band is None else f"band {band}",
+                 len(source) // 1000)
     spec = importlib.util.spec_from_file_location(name, path)
     module = importlib.util.module_from_spec(spec)
     sys.modules[name] = module

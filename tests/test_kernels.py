@@ -238,3 +238,19 @@ def test_compiled_posteriors_fall_back_where_lazy_scaling_loses_the_overlap():
     fitted = {b: m.fit([seq], n_iter=1, floor=1e-4, init=False) for b, m in models.items()}
     np.testing.assert_allclose(fitted["numba"].transmat_, fitted["numpy"].transmat_,
                                rtol=1e-9)
+
+
+def test_a_first_compilation_is_announced_and_a_cached_one_is_not(tmp_path, monkeypatch,
+                                                                  caplog):
+    from hmmskill import _kernels_numba
+
+    monkeypatch.setattr(_kernels_numba, "_kernel_dir", lambda: tmp_path)
+    with caplog.at_level("INFO", logger="hmmskill._kernels_numba"):
+        module = _kernels_numba.kernels.__wrapped__(3, 2)  # past the in-process cache
+    assert "compiling the forward-backward kernels for 3 states (band 2" in caplog.text
+    caplog.clear()
+    (tmp_path / "__pycache__").mkdir(exist_ok=True)
+    (tmp_path / "__pycache__" / f"{module.__name__}.forward-1.py311.nbi").touch()
+    with caplog.at_level("INFO", logger="hmmskill._kernels_numba"):
+        _kernels_numba.kernels.__wrapped__(3, 2)
+    assert "compiling" not in caplog.text
