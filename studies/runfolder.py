@@ -117,6 +117,10 @@ def _claim_or_exit(folder) -> None:
         # Callbacks' exceptions become warnings in Hydra: exit here, before any output.
         print(f"error: {exc}", file=sys.stderr)
         raise SystemExit(1) from None
+    except OSError as exc:  # a parent that is a file, no permission, a full disk
+        print(f"error: cannot make or write the run folder {folder}: "
+              f"{exc.strerror or exc}", file=sys.stderr)
+        raise SystemExit(1) from None
 
 
 class ClaimCallback(Callback):

@@ -117,6 +117,15 @@ def test_lists_of_settings_are_distinct_and_finite_before_work(study, override, 
         resolve(composed(f"study={study}", "scale=smoke", override))
 
 
+def test_a_run_folder_that_cannot_be_made_is_one_error_line(tmp_path):
+    (tmp_path / "plain").write_text("x")
+    proc = run_app("study=toy", "scale=smoke", f"hydra.run.dir={tmp_path / 'plain' / 'run'}",
+                   cwd=tmp_path)
+    assert proc.returncode == 1
+    assert proc.stderr.strip() == (f"error: cannot make or write the run folder "
+                                   f"{tmp_path / 'plain' / 'run'}: Not a directory")
+
+
 def test_a_failed_rerun_into_a_used_folder_leaves_no_earlier_results(tmp_path):
     run = tmp_path / "run"
     first = run_app("study=toy", "scale=smoke", f"hydra.run.dir={run}", cwd=tmp_path)
