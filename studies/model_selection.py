@@ -203,6 +203,10 @@ def _report(table: pd.DataFrame, rho: pd.DataFrame, ctx: RunContext) -> None:
 
 #: scatter panels beside the Spearman bars: the paper's measure and the field's usual one
 SCATTERED = ("sigma", "symmetric", "mse", "train_rms")
+AXIS_LABELS = {"sigma": "sigma of the validation drives (larger: judged closer)",
+               "symmetric": "symmetric sigma of the validation drives",
+               "mse": "MSE on the driver's validation drives (held out)",
+               "train_rms": "training RMS (on the rows it was fitted on)"}
 
 
 def _figure(table: pd.DataFrame, rho: pd.DataFrame):
@@ -227,8 +231,7 @@ def _figure(table: pd.DataFrame, rho: pd.DataFrame):
             ax.scatter(group[measure], group["fidelity"], c=group["prev_states"],
                        s=12 + 2 * group["hidden_units"], cmap="viridis")
             ax.set_title(f"{measure} ({rho.loc[name, measure]:+.2f})", fontsize=10)
-            ax.set_xlabel(measure + (" of the validation drives" if "sigma" in measure
-                                     or measure == "symmetric" else ""), fontsize=8)
+            ax.set_xlabel(AXIS_LABELS[measure], fontsize=8)
             if j == 1:
                 ax.set_ylabel("fidelity distance on the test road\n(0: drives like the "
                               "driver)", fontsize=8)

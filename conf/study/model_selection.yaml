@@ -1,6 +1,8 @@
 # Paper 000, section 5: does sigma pick the cascade architecture that drives most like
 # its driver? A grid of architectures per driver, each trained once on the same
-# demonstrations and driven on the same test road.
+# demonstrations, judged before deployment on the validation roads (sigma) and on the
+# driver's validation drives (offline metrics, study.offline), then driven on the same
+# test road (fidelity).
 defaults:
   - /schema/study@_here_: model_selection
   - /driving@_here_: world         # conf/driving/world.yaml, shared with study=driving
