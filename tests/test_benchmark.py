@@ -95,14 +95,15 @@ def test_smoke_run_times_ours_against_the_references(tmp_path):
 
 def test_the_memory_bound_holds_what_a_call_allocates():
     """``_peak_rise_bytes`` is an upper bound: at least the bytes a call touches at once,
-    and little for a call that allocates nothing (in a fresh process, whose peak is low:
-    the bound of a later call includes any earlier peak)."""
+    and less than that for a call that allocates nothing (in a fresh process: the bound
+    of any call includes the process's earlier peak, here that of its imports)."""
+    size = 600_000_000
     code = ("import numpy as np; from studies.benchmark import _peak_rise_bytes as rise; "
-            "print(rise(lambda: None), rise(lambda: np.ones(300_000_000 // 8).sum()))")
+            f"print(rise(lambda: None), rise(lambda: np.ones({size} // 8).sum()))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          timeout=300, cwd=Path(__file__).resolve().parents[1])
     nothing, allocated = (int(v) for v in out.stdout.split())
-    assert allocated >= 0.99 * 300_000_000 > 10 * nothing  # (ru_maxrss counts whole KiB)
+    assert allocated >= 0.99 * size > nothing  # (ru_maxrss counts whole KiB)
 
 
 def test_the_limit_counts_the_band_and_the_chains():
