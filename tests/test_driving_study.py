@@ -236,9 +236,10 @@ def test_model_selection_correlates_every_measure_with_fidelity(tmp_path):
         assert value(f"spearman/{measure}") == pytest.approx(means[measure], nan_ok=True)
     before = {m: r for m, r in means.items() if MEASURES[m][1]}
     assert max(before.values()) == before[rows.loc["best_measure", "reproduced"]]
-    # the offline metrics are errors of a prediction: 0 is perfect, shares stay shares
+    # the offline metrics of one prediction: a mean square bounds the squared mean
+    # (Jensen; breaks if the two are swapped or scaled apart), shares stay shares
     for label in labels:
-        assert value(f"candidate/{label}/mse") > 0 and value(f"candidate/{label}/mae") > 0
+        assert value(f"candidate/{label}/mse") >= value(f"candidate/{label}/mae") ** 2
         for share in ("thresholded_relative_error", "quantized_error"):
             assert 0 <= value(f"candidate/{label}/{share}") <= 1
     assert (tmp_path / "run" / "figures" / "model_selection.png").is_file()
