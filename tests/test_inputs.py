@@ -77,14 +77,21 @@ def test_an_overflowing_value_in_a_comparison_set_is_one_error_line(styles, tmp_
 
 
 def test_a_comparison_far_outside_the_sources_units_is_an_error(styles, tmp_path):
-    # 1e100 is finite and loads, but normalized by the source's spread it would
-    # overflow in the spectra: named, with its file, row and column.
+    # 1e100 is finite and loads. Against its own file's spread it is a glitch (the
+    # outlier rule); accepted there, it would still overflow in the spectra once
+    # normalized by the source's spread: named, with its file, row and column, either way.
     folder = copy_set(styles / "other", tmp_path / "far", with_cell(7, "steer", 1e100))
+    with pytest.raises(TrajectoryError, match=r"other_002.csv: data row 8 \(line 9 .*column "
+                                              r"'steer': the value 1e\+100 is .* times the "
+                                              r"column's robust spread"):
+        run_inprocess(tmp_path, "validate", f"study.data.source={styles / 'demos'}",
+                      f"+study.data.compare.far={folder}")
+    assert_nothing_written(tmp_path)
     with pytest.raises(TrajectoryError, match=r"other_002.csv: the value 1e\+100 at data row 8 .*"
                                               r"column 'steer' is .* source standard "
                                               r"deviations"):
         run_inprocess(tmp_path, "validate", f"study.data.source={styles / 'demos'}",
-                      f"+study.data.compare.far={folder}")
+                      f"+study.data.compare.far={folder}", "study.data.outlier_ratio=null")
     assert_nothing_written(tmp_path)
 
 
