@@ -76,23 +76,25 @@ def test_an_overflowing_value_in_a_comparison_set_is_one_error_line(styles, tmp_
     assert_nothing_written(tmp_path)
 
 
+def assert_refused(tmp_path, pattern, *overrides):
+    """study=validate with ``overrides`` stops on a TrajectoryError matching ``pattern``,
+    having written nothing."""
+    with pytest.raises(TrajectoryError, match=pattern):
+        run_inprocess(tmp_path, "validate", *overrides)
+    assert_nothing_written(tmp_path)
+
+
 def test_a_comparison_far_outside_the_sources_units_is_an_error(styles, tmp_path):
     # 1e100 is finite and loads. Against its own file's spread it is a glitch (the
     # outlier rule); accepted there, it would still overflow in the spectra once
     # normalized by the source's spread: named, with its file, row and column, either way.
     folder = copy_set(styles / "other", tmp_path / "far", with_cell(7, "steer", 1e100))
-    with pytest.raises(TrajectoryError, match=r"other_002.csv: data row 8 \(line 9 .*column "
-                                              r"'steer': the value 1e\+100 is .* times the "
-                                              r"column's robust spread"):
-        run_inprocess(tmp_path, "validate", f"study.data.source={styles / 'demos'}",
-                      f"+study.data.compare.far={folder}")
-    assert_nothing_written(tmp_path)
-    with pytest.raises(TrajectoryError, match=r"other_002.csv: the value 1e\+100 at data row 8 .*"
-                                              r"column 'steer' is .* source standard "
-                                              r"deviations"):
-        run_inprocess(tmp_path, "validate", f"study.data.source={styles / 'demos'}",
-                      f"+study.data.compare.far={folder}", "study.data.outlier_ratio=null")
-    assert_nothing_written(tmp_path)
+    sets = (f"study.data.source={styles / 'demos'}", f"+study.data.compare.far={folder}")
+    assert_refused(tmp_path, r"other_002.csv: data row 8 \(line 9 .*column 'steer': the "
+                             r"value 1e\+100 is .* times the column's robust spread", *sets)
+    assert_refused(tmp_path, r"other_002.csv: the value 1e\+100 at data row 8 .*column "
+                             r"'steer' is .* source standard deviations", *sets,
+                   "study.data.outlier_ratio=null")
 
 
 def test_a_parquet_list_column_is_named(tmp_path):
@@ -214,12 +216,10 @@ def test_reserved_set_name_is_refused_before_any_work(tmp_path):
 def test_two_files_with_one_stem_in_a_set_are_refused(styles, tmp_path):
     for folder in ("a", "b"):
         copy_set(styles / "other", tmp_path / folder, n=1)
-    with pytest.raises(TrajectoryError, match=r"b/other_001.csv: has the same name "
-                                              r"'other_001' as .*a/other_001.csv "
-                                              r"\(study.data.compare.policy\)"):
-        run_inprocess(tmp_path, "validate", f"study.data.source={styles / 'demos'}",
-                      f"+study.data.compare.policy=[{tmp_path / 'a'},{tmp_path / 'b'}]")
-    assert_nothing_written(tmp_path)
+    assert_refused(tmp_path, r"b/other_001.csv: has the same name 'other_001' as "
+                             r".*a/other_001.csv \(study.data.compare.policy\)",
+                   f"study.data.source={styles / 'demos'}",
+                   f"+study.data.compare.policy=[{tmp_path / 'a'},{tmp_path / 'b'}]")
 
 
 def test_an_empty_label_names_its_line(tmp_path):
