@@ -136,7 +136,13 @@ def _robust_scale(x: np.ndarray) -> tuple[float, float]:
 def budget_threshold(statistics, minutes: float, alarms_per_minute: float) -> float:
     """The least threshold h at which ``statistic > h`` starts at most
     ``alarms_per_minute`` alarms a minute over these sequences (exact: an alarm starts at
-    t for every h in [s_{t-1}, s_t))."""
+    t for every h in [s_{t-1}, s_t)). The largest value starts none, so some h is always
+    within a budget >= 0."""
+    if not (minutes > 0 and alarms_per_minute >= 0):
+        raise ValueError(f"minutes must be > 0 and alarms_per_minute >= 0, got {minutes!r} "
+                         f"and {alarms_per_minute!r}")
+    if not any(len(s) for s in statistics):
+        raise ValueError("budget_threshold needs at least one statistic")
     prev = np.concatenate([np.concatenate([[-np.inf], s[:-1]]) for s in statistics])
     cur = np.concatenate(statistics)
     rising = prev < cur
@@ -145,7 +151,7 @@ def budget_threshold(statistics, minutes: float, alarms_per_minute: float) -> fl
     starts = (np.searchsorted(prev, candidates, side="right")
               - np.searchsorted(cur, candidates, side="right"))
     ok = starts <= alarms_per_minute * minutes
-    return float(candidates[np.argmax(ok)]) if ok.any() else float(cur.max())
+    return float(candidates[np.argmax(ok)])
 
 
 def _check_alarm(alarm: str, drift: float, alarms_per_minute: float) -> None:

@@ -339,3 +339,75 @@ def test_bad_correction_settings_fail_naming_the_key():
     with pytest.raises(ValueError, match="channels"):
         Corrector(None, None, Reference(np.zeros((2, 3)), np.zeros(2), np.zeros((2, 1))),
                   None, channels=(3,))
+
+
+class _Scripted:
+    """A monitor that flags as told: statistic k is ``values[k]``; threshold 0.5. It
+    keeps the sequences it judged, to see which symbol the corrector offered it."""
+
+    threshold_ = 0.5
+
+    def __init__(self, values):
+        self.values, self.judged = list(values), []
+
+    def statistics(self, sequence):
+        self.judged.append(np.array(sequence))
+        return np.array(self.values[:len(sequence)], dtype=float)
+
+
+class _SignEncoder:
+    """Two-sample windows; the symbol says whether the window's Z sum is positive."""
+
+    window = 2
+
+    def transform(self, window):
+        return np.array([int(np.asarray(window)[:, 0].sum() > 0)])
+
+
+def scripted_corrector(values, **settings):
+    hmm = DiscreteHMM(2, 2, "bakis", max_jump=1)
+    hmm.startprob_, hmm.transmat_ = np.array([1.0, 0.0]), np.array([[0.5, 0.5], [0, 1]])
+    hmm.emissionprob_ = [np.array([[0.5, 0.5], [0.5, 0.5]])]
+    reference = Reference(np.array([[10.0, 1.0], [20.0, 2.0], [30.0, 3.0]]),
+                          np.zeros(3, dtype=int), np.array([[0.0], [1.0], [2.0]]))
+    detector = _Scripted(values)
+    return Corrector(hmm, _SignEncoder(), reference, detector, **settings), detector
+
+
+def test_the_release_blends_back_along_the_ramp_and_the_reference_holds_its_end():
+    corrector, _ = scripted_corrector([0.9, 0.1, 0.1], blend=4)
+    window = np.ones((2, 2))
+    assert corrector.observe(window, window)  # flagged: the reference at once
+    operator_command = np.array([-5.0, 7.0])
+    np.testing.assert_array_equal(corrector.command(operator_command, [0.0]), [10.0, 7.0])
+    np.testing.assert_array_equal(corrector.command(operator_command, [0.0]), [20.0, 7.0])
+    assert not corrector.observe(window, window)  # likely again: released, blending back
+    w = minimum_jerk(0.75)
+    out = corrector.command(operator_command, [0.0])
+    # the reference went on to its last sample (30) and holds it there
+    np.testing.assert_allclose(out, [w * 30.0 + (1 - w) * -5.0, 7.0])
+    assert corrector.weight == w and corrector.aligned[-1] == 2
+    out = corrector.command(operator_command, [0.0])
+    np.testing.assert_allclose(out[0], minimum_jerk(0.5) * 30.0 + (1 - minimum_jerk(0.5)) * -5)
+
+
+def test_a_substitution_ends_where_the_reference_does_and_waits_for_the_alarm_to_end():
+    corrector, _ = scripted_corrector([0.9, 0.9, 0.1, 0.9])
+    window, proposed = np.ones((2, 2)), np.array([-5.0, 7.0])
+    corrector.observe(window, window)
+    outs = [corrector.command(proposed, [0.0])[0] for _ in range(4)]
+    assert outs == [10.0, 20.0, 30.0, -5.0]  # forced release at the reference's end
+    assert corrector.observe(window, window) and not corrector.substituting  # muted
+    assert corrector.command(proposed, [0.0])[0] == -5.0
+    assert not corrector.observe(window, window)  # the alarm ended: unmuted
+    assert corrector.observe(window, window) and corrector.substituting  # a new alarm
+
+
+def test_a_statistic_at_the_threshold_is_no_alarm_and_the_proposal_is_what_is_judged():
+    corrector, detector = scripted_corrector([0.5, 0.9])
+    executed, proposed = np.ones((2, 2)), -np.ones((2, 2))
+    assert not corrector.observe(executed, executed)  # 0.5 is not above 0.5
+    assert corrector.observe(executed, proposed)
+    # the monitor saw the executed history, then the operator's proposal (symbol 0)
+    np.testing.assert_array_equal(detector.judged[-1], [1, 0])
+    np.testing.assert_array_equal(corrector._executed, [1, 1])  # what was done is kept

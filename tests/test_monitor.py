@@ -11,8 +11,11 @@ from hmmskill.monitor import (
     alarm_starts,
     budget_threshold,
     cusum,
+    score_alarms,
+    subsequence_scores,
     with_durations,
 )
+from hmmskill.similarity import split_subsequences
 
 
 def task_hmm() -> DiscreteHMM:
@@ -149,3 +152,72 @@ def test_the_residual_auc_removes_what_length_explains():
     # A score that is length alone has no residual information: about chance.
     just_length = -3.0 * lengths + rng.normal(0, 0.5, 60)
     assert 0.3 < residual_auc(just_length, positive, lengths) < 0.7
+
+
+def test_an_alarm_detects_an_onset_from_its_sample_to_the_tolerance_inclusive():
+    # onset at 100, tolerance 10: alarms ending at 100 and 110 detect it (delays 0, 10);
+    # 99 comes before it and 111 too late: both false alarms
+    for end, detected in ((99, False), (100, True), (110, True), (111, False)):
+        found, delays, false = score_alarms([end], [100], 10)
+        assert found.tolist() == [detected] and false == int(not detected)
+        assert delays == ([end - 100] if detected else [])
+    found, delays, false = score_alarms([104, 100, 150], [100, 140], 10)
+    assert found.tolist() == [True, True] and delays == [0, 10] and false == 0
+
+
+def test_alarm_starts_counts_a_run_from_the_first_window_and_reads_flags_as_truth():
+    assert alarm_starts([True, True, False, True]).tolist() == [0, 3]
+    assert alarm_starts([1, 2, 0, 1]).tolist() == [0, 3]  # any non-zero is a flag
+    assert alarm_starts([]).tolist() == []
+
+
+def test_the_budget_is_a_rate_per_minute_of_the_sequences():
+    stats = [np.array([0.0, 3.0, 0.0, 2.0, 2.5]), np.array([1.0, 0.0])]
+    # 1 alarm a minute over 2 minutes allows 2 alarms: from h = 1 (see above)
+    assert budget_threshold(stats, minutes=2.0, alarms_per_minute=1) == 1.0
+    assert budget_threshold(stats, minutes=0.5, alarms_per_minute=4) == 1.0
+    assert budget_threshold(stats, minutes=1.0, alarms_per_minute=0) == 3.0  # none at all
+    for minutes, rate in ((0, 1), (1, -1)):
+        with pytest.raises(ValueError, match="minutes must be > 0 and alarms_per_minute"):
+            budget_threshold(stats, minutes=minutes, alarms_per_minute=rate)
+    with pytest.raises(ValueError, match="needs at least one statistic"):
+        budget_threshold([np.array([])], minutes=1.0, alarms_per_minute=1)
+
+
+def test_a_zero_drift_is_allowed_and_a_negative_one_named():
+    assert MistakeMonitor(drift=0.0).drift == 0.0
+    with pytest.raises(ValueError, match="drift must be >= 0, got -1"):
+        MistakeMonitor(drift=-1)
+
+
+def test_subsequence_scores_are_each_piece_per_symbol_at_its_centre():
+    hmm = task_hmm()
+    symbols = operations(1)[0]
+    scores, centres = subsequence_scores(hmm, symbols, length=10, hop=8, window=16)
+    expected = [hmm.score(p) / len(p) for p in split_subsequences(symbols, 10)]
+    np.testing.assert_allclose(scores, expected)
+    first = np.cumsum([0] + [len(p) for p in split_subsequences(symbols, 10)])[:-1]
+    sizes = np.array([len(p) for p in split_subsequences(symbols, 10)])
+    # the centre of symbols first .. first + size - 1, each covering samples
+    # [k * hop, k * hop + window): (first + (size - 1) / 2) * hop + window / 2
+    assert centres.tolist() == [int(round((f + (n - 1) / 2) * 8 + 8)) for f, n in
+                                zip(first, sizes)]
+    assert centres[0] == round(4.5 * 8 + 8)
+
+
+def test_strata_of_one_and_lengths_on_an_edge():
+    lengths = [10, 20, 20, 30]
+    assert length_strata(lengths, 1).tolist() == [0, 0, 0, 0]
+    # the median is 20: a length equal to an edge belongs to the stratum above it
+    assert length_strata(lengths, 2).tolist() == [0, 1, 1, 1]
+    with pytest.raises(ValueError, match="n_strata must be >= 1, got 0"):
+        length_strata(lengths, 0)
+
+
+def test_length_controlled_aucs_read_positive_as_truth_values():
+    lengths = np.array([10, 11, 12, 30, 31, 32])
+    scores = np.array([5.0, 1.0, 3.0, 2.0, 0.0, 4.0])
+    as_bool = np.array([True, False, True, True, False, False])
+    assert stratified_auc(scores, as_bool.astype(int), lengths, 2) == (0.75, 4)
+    assert residual_auc(scores, as_bool.astype(int), lengths) == residual_auc(
+        scores, as_bool, lengths)
