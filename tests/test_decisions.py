@@ -13,7 +13,14 @@ from studies.driving_data import (
     driving_findings,
     is_sound,
 )
-from studies.summary import grouping, is_binary, override_key, summarize, t_interval
+from studies.summary import (
+    COLUMNS,
+    grouping,
+    is_binary,
+    override_key,
+    summarize,
+    t_interval,
+)
 
 
 def test_sound_is_inclusive_at_both_bounds_on_every_road():
@@ -76,14 +83,29 @@ def test_a_finding_holds_in_k_of_n_runs_and_other_rows_get_their_spread():
     # t interval of the mean of 0.4 and 0.6: 0.5 -+ t(0.975, 1) * s / sqrt(2)
     half = 12.706204736 * np.std([0.4, 0.6], ddof=1) / math.sqrt(2)
     assert (sigma["t95_low"], sigma["t95_high"]) == pytest.approx((0.5 - half, 0.5 + half))
+    assert sigma["std"] == pytest.approx(np.std([0.4, 0.6], ddof=1))  # two runs: a spread
     one = summarize(long_table("finding/x", [1.0])).iloc[0]
     assert one["holds"] == "1/1" and math.isnan(one["std"])
+
+
+def test_the_summary_keeps_the_runs_order_and_names_its_columns():
+    rows = pd.concat([long_table("sigma/b", [0.1, 0.2]), long_table("finding/a", [1.0, 1.0])])
+    later = long_table("sigma/a", [0.3, 0.4]).assign(study="toy", group="study=toy")
+    later["paper"] = ["0.5", "0.6"]  # runs that disagree on the paper's value: both kept
+    summary = summarize(pd.concat([later, rows]))
+    assert list(summary.columns) == list(COLUMNS)
+    assert summary[["study", "group", "quantity"]].values.tolist() == [
+        ["toy", "study=toy", "sigma/a"], ["driving", "study=driving", "sigma/b"],
+        ["driving", "study=driving", "finding/a"]]
+    assert summary["paper"].tolist() == ["0.5 | 0.6", "0.9", "0.9"]
 
 
 def test_what_counts_as_a_finding_and_a_group():
     assert is_binary("finding/styles_far_apart") and is_binary("toy/order_rms")
     assert not is_binary("findings_table") and not is_binary("sigma/oliver/stan")
     assert override_key("+study.x=1") == "study.x" and override_key("~key") == "key"
+    assert override_key("study.data.source=a=b.csv") == "study.data.source"  # "=" in a value
+    assert override_key("++study.y=[1,2]") == "study.y"
     assert grouping(["study=toy", "seed=3", "cache_dir=/c", "scale=smoke"]) == (
         "study=toy", "scale=smoke")
     assert all(math.isnan(v) for v in t_interval(np.array([1.0])))

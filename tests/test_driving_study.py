@@ -289,3 +289,7 @@ def test_validation_rank_puts_candidates_sound_on_every_road_first():
     assert rank([0.9, 0.9], 9, 10) < rank([0.7, 1.0], 0, 10) < rank([0.7, 0.7], 0, 10)
     assert rank([1.0, 1.0], 5, 10) < rank([1.0, 1.0], 6, 10)
     assert rank([0.95, 1.0], 1, 10) < rank([0.9, 0.9], 1, 10)
+    # at exactly 0.8 a road is not slow; closeness is the mean distance from the
+    # driver's speed, either side
+    assert rank([0.8, 0.8], 0, 10)[:3] == (False, 0, 0)
+    assert rank([0.9, 1.1], 0, 10)[3] == pytest.approx(0.1)
