@@ -186,6 +186,12 @@ def _report(table: pd.DataFrame, rho: pd.DataFrame, ctx: RunContext) -> None:
                             note=f"fidelity rank {ranks.loc[name, measure]} of {len(group)}")
             ctx.results.add(f"pick_rank/{name}/{measure}", int(ranks.loc[name, measure]),
                             note=f"fidelity rank of {measure}'s pick, of {len(group)}")
+            # the counts the README gives for every measure, k of n over a sweep's grids
+            ctx.results.add(f"finding/{measure}/pick_in_top_{TOP_PICKS}/{name}",
+                            int(ranks.loc[name, measure] <= TOP_PICKS))
+            ctx.results.add(f"finding/{measure}/orders_positively/{name}",
+                            int(rho.loc[name, measure] > 0),
+                            note="1: a positive Spearman with fidelity")
         ctx.results.add(f"finding/sigma_pick_in_top_{TOP_PICKS}/{name}",
                         int(ranks.loc[name, "sigma"] <= TOP_PICKS),
                         note=f"sigma of the validation drives picks one of the "

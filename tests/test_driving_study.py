@@ -231,6 +231,9 @@ def test_model_selection_correlates_every_measure_with_fidelity(tmp_path):
             if measure == "sigma":
                 assert value(f"finding/sigma_pick_in_top_{TOP_PICKS}/{name}") == (
                     rank <= TOP_PICKS)
+            assert value(f"finding/{measure}/pick_in_top_{TOP_PICKS}/{name}") == (
+                rank <= TOP_PICKS)
+            assert value(f"finding/{measure}/orders_positively/{name}") == (rho > 0)
             per_driver.append(rho)
         means[measure] = np.mean(per_driver)
         assert value(f"spearman/{measure}") == pytest.approx(means[measure], nan_ok=True)
