@@ -134,5 +134,10 @@ def nearest_source_accuracy(scores: np.ndarray, truth: Sequence[int],
                          f"recording, got {scores.shape} and {truth.shape}")
     if not np.isfinite(scores).all():
         raise ValueError("scores must be finite")
-    picked = scores.argmax(axis=1) if larger_is_closer else scores.argmin(axis=1)
-    return float(np.mean(picked == truth))
+    return float(np.mean(nearest_sources(scores, larger_is_closer) == truth))
+
+
+def nearest_sources(scores: np.ndarray, larger_is_closer: bool) -> np.ndarray:
+    """The source each recording scores closest to (``scores[i, s]``, recordings x sources)."""
+    scores = np.asarray(scores, dtype=float)
+    return scores.argmax(axis=1) if larger_is_closer else scores.argmin(axis=1)

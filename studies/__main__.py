@@ -75,6 +75,11 @@ def _raise_terminated(signum, frame):
     raise Terminated
 
 
+def _stopped(exc: BaseException) -> tuple[str, int]:
+    """How a run stopped from outside is named, and the shell's status for it."""
+    return ("terminated (SIGTERM)", 143) if isinstance(exc, Terminated) else ("interrupted", 130)
+
+
 def _stop_on_sigterm() -> None:
     try:
         signal.signal(signal.SIGTERM, _raise_terminated)
@@ -94,14 +99,14 @@ def main(cfg: DictConfig) -> None:
     except (KeyboardInterrupt, Terminated) as exc:
         # Stopped from outside: everything half-written was removed on the way out
         # (the recording's .part, the folder's lock); say so in one line, no traceback.
-        what = "terminated (SIGTERM)" if isinstance(exc, Terminated) else "interrupted"
+        what, status = _stopped(exc)
         folder = HydraConfig.get().runtime.output_dir
         print(f"{what}: the run in {folder} is incomplete (no results.csv); the same "
               "command again resumes from the cache", file=sys.stderr)
         log.error("run %s: incomplete, no results.csv", what)
         if isinstance(exc, Terminated) and sweeping and os.getpid() != _CLI_PID[0]:
             return  # a job of its own (a cluster's preemption): the sweep goes on
-        raise SystemExit(143 if isinstance(exc, Terminated) else 130) from None
+        raise SystemExit(status) from None
     except (InputError, TrajectoryError) as exc:
         # A user's mistake, not a bug: one clear line, no traceback, exit status 1.
         print(f"error: {exc}", file=sys.stderr)
@@ -122,10 +127,10 @@ def cli() -> None:
     try:
         main()
     except (KeyboardInterrupt, Terminated) as exc:  # stopped while launching or waiting
-        what = "terminated (SIGTERM)" if isinstance(exc, Terminated) else "interrupted"
+        what, status = _stopped(exc)
         print(f"{what}: stopped; a sweep's unfinished jobs have no results.csv, and the "
               "same command again resumes from the cache", file=sys.stderr)
-        raise SystemExit(143 if isinstance(exc, Terminated) else 130) from None
+        raise SystemExit(status) from None
 
 
 if __name__ == "__main__":

@@ -38,6 +38,7 @@ from hmmskill.measures import (
     juang_rabiner_distance,
     log_likelihood_per_symbol,
     nearest_source_accuracy,
+    nearest_sources,
     paired_rms,
     sample_sequences,
 )
@@ -292,10 +293,9 @@ def _classify(scorer: Scorer, fam: Family,
             for m in CLASSIFIERS:
                 scores[m].append([a[m] for a in against])
             truth.append(k)
-    larger = {m: ORIENTATION[m] < 0 for m in CLASSIFIERS}
-    return {m: (nearest_source_accuracy(np.array(scores[m]), truth, larger[m]),
-                np.argmax(np.array(scores[m]) * (1 if larger[m] else -1), axis=1),
-                np.array(truth)) for m in CLASSIFIERS}
+    return {m: (nearest_source_accuracy(np.array(scores[m]), truth, ORIENTATION[m] < 0),
+                nearest_sources(np.array(scores[m]), ORIENTATION[m] < 0), np.array(truth))
+            for m in CLASSIFIERS}
 
 
 def _indices(levels) -> str:
