@@ -42,19 +42,14 @@ import hashlib
 import importlib.util
 import logging
 import os
-import platform
 import sys
 import tempfile
 from functools import cache
 from pathlib import Path
 
 import numpy as np
-from llvmlite import ir
-from numba import types
-from numba.core import cgutils
-from numba.extending import intrinsic
-
 from . import _kernels
+from ._fpenv import X86
 from .io.atomic import write_text
 
 log = logging.getLogger(__name__)
@@ -63,47 +58,6 @@ log = logging.getLogger(__name__)
 PARTS = 8
 #: Sequences scoring advances together (independent chains the CPU overlaps).
 LANES = 2
-
-
-#: x86's MXCSR bits flush-to-zero and denormals-are-zero.
-_FTZ_DAZ = 0x8040
-_X86 = platform.machine().lower() in ("x86_64", "amd64", "i386", "i686")
-
-
-def _mxcsr_call(builder, name: str, slot) -> None:
-    fnty = ir.FunctionType(ir.VoidType(), [ir.IntType(8).as_pointer()])
-    fn = cgutils.get_or_insert_function(builder.module, fnty, f"llvm.x86.sse.{name}")
-    builder.call(fn, [builder.bitcast(slot, ir.IntType(8).as_pointer())])
-
-
-@intrinsic
-def flush_subnormals(typingctx):
-    """Make this thread's x86 arithmetic flush subnormal numbers to zero; returns the
-    previous control word for ``restore_fpenv``.
-
-    Zeroing small entries in the code would not be enough: a product of normal numbers
-    can still land in the subnormal range (a learned transition of 1e-34 times a small
-    forward entry), and producing a subnormal costs as much as reading one.
-    """
-    def codegen(context, builder, signature, args):
-        slot = cgutils.alloca_once(builder, ir.IntType(32))
-        _mxcsr_call(builder, "stmxcsr", slot)
-        old = builder.load(slot)
-        builder.store(builder.or_(old, ir.Constant(ir.IntType(32), _FTZ_DAZ)), slot)
-        _mxcsr_call(builder, "ldmxcsr", slot)
-        return old
-    return types.int32(), codegen
-
-
-@intrinsic
-def restore_fpenv(typingctx, old):
-    """Put back the control word ``flush_subnormals`` returned."""
-    def codegen(context, builder, signature, args):
-        slot = cgutils.alloca_once(builder, ir.IntType(32))
-        builder.store(args[0], slot)
-        _mxcsr_call(builder, "ldmxcsr", slot)
-        return context.get_dummy_value()
-    return types.void(types.int32), codegen
 
 
 def _tree(terms: list[str]) -> str:
@@ -225,12 +179,12 @@ def _source(N: int, band: int | None) -> str:
     return _TEMPLATE.format(
         N=N, lanes=LANES, fwd1=_lines(fwd1, 4), group=_lines(group, 4),
         fwd_store=_lines(fwd_store, 4),
-        back=_lines(back, 4), ftz_import=FTZ[_X86][0], ftz_on=FTZ[_X86][1],
-        ftz_off=FTZ[_X86][2])
+        back=_lines(back, 4), ftz_import=FTZ[X86][0], ftz_on=FTZ[X86][1],
+        ftz_off=FTZ[X86][2])
 
 
 #: Template lines that switch subnormal flushing on and off (a no-op off x86).
-FTZ = {True: ("from hmmskill._kernels_numba import flush_subnormals, restore_fpenv",
+FTZ = {True: ("from hmmskill._fpenv import flush_subnormals, restore_fpenv",
               "fpenv = flush_subnormals()", "restore_fpenv(fpenv)"),
        False: ("", "pass", "pass")}
 
@@ -355,19 +309,32 @@ def _kernel_dir() -> Path:
     return there
 
 
-@cache
-def kernels(N: int, band: int | None):
-    """The compiled kernel module for N states and this band (generated on first use)."""
+#: Most transitions a generated kernel writes out (N^2 for an ergodic model, about
+#: (band + 1) N for a left-right one); past it, the generic kernel runs. Measured by the
+#: benchmark's ``kernels`` part (2 cores, numba 0.6x): an ergodic 16-state kernel (256
+#: terms) compiles in 18 s and runs 2.5x the generic one; at 20 states, 27-32 s and 2x;
+#: at 30, 188 s and slower than the generic one. Bakis (band 2) stays 2.6x faster up to
+#: 40 states (117 terms, 17 s).
+GENERATED_MAX_TERMS = 256
+
+
+def n_terms(N: int, band: int | None) -> int:
+    """Transitions a kernel for N states and this band writes out."""
+    return N * N if band is None else sum(min(band, j) + 1 for j in range(N))
+
+
+def load(N: int, band: int | None, directory: Path):
+    """Generate (if needed) and import the kernel module for N states and this band,
+    its source and numba's cache in ``directory``."""
     source = _source(N, band)
     digest = hashlib.sha1(source.encode()).hexdigest()[:12]
     name = f"hmmskill_kernels_n{N}_{digest}"
-    path = _kernel_dir() / f"{name}.py"
+    path = directory / f"{name}.py"
     if not path.exists() or path.read_text() != source:
         write_text(path, source)
     if not list((path.parent / "__pycache__").glob(f"{name}.*.nbi")):
         # first use on this machine: numba compiles as the kernels are first called,
-        # a pause that grows with the terms written out (measured: 9 s for 20 states,
-        # 16 s for 40, minutes for hundreds); say so, so it is not taken for a hang
+        # a pause that grows with the terms written out (see GENERATED_MAX_TERMS)
         log.info("compiling the forward-backward kernels for %d states (%s, %d KB of "
                  "source): once per machine, it can take a while", N,
                  "all transitions" if band is None else f"band {band}",
@@ -379,6 +346,20 @@ def kernels(N: int, band: int | None):
     return module
 
 
+@cache
+def kernels(N: int, band: int | None):
+    """The compiled kernel module for N states and this band: generated on first use,
+    or the generic one past ``GENERATED_MAX_TERMS``."""
+    terms = n_terms(N, band)
+    if terms > GENERATED_MAX_TERMS:
+        log.info("%d states with %d possible transitions: the generic compiled kernels "
+                 "(generated ones stop paying past %d)", N, terms, GENERATED_MAX_TERMS)
+        from . import _kernels_generic
+
+        return _kernels_generic
+    return load(N, band, _kernel_dir())
+
+
 def emission_tables(emissions: list[np.ndarray]) -> np.ndarray:
     """The R output matrices as one (R, max M, N) array, a symbol's row contiguous."""
     N = emissions[0].shape[0]
@@ -388,11 +369,11 @@ def emission_tables(emissions: list[np.ndarray]) -> np.ndarray:
     return Bt
 
 
-def _arrays(emissions, symbols, startprob, trans, lengths):
+def _arrays(emissions, symbols, startprob, trans, lengths, module=None):
     lengths = np.asarray(lengths, dtype=np.int64)
     starts = np.concatenate([[0], np.cumsum(lengths)[:-1]]).astype(np.int64)
     trans = np.ascontiguousarray(trans, dtype=np.float64)
-    module = kernels(trans.shape[0], _band(trans))
+    module = module or kernels(trans.shape[0], _band(trans))
     return module, (np.ascontiguousarray(symbols, dtype=np.int64), emission_tables(emissions),
                     np.ascontiguousarray(startprob, dtype=np.float64), trans, starts, lengths)
 
@@ -415,16 +396,17 @@ def forward_loglik(emissions, symbols, startprob, trans, lengths,
 
 
 def posteriors(emissions, symbols, startprob, trans, lengths, parallel: bool = False,
-               keep_gamma: bool = True, work: np.ndarray | None = None):
+               keep_gamma: bool = True, work: np.ndarray | None = None, module=None):
     """One forward-backward pass: ``(loglik (S,), gamma (sum T, N) or None, xi_sum (N, N),
     start_counts (N,), emit_counts [R arrays (N, M_r)])``, as ``_kernels.posteriors``.
 
     A sequence the model cannot produce gets -inf and adds nothing to the counts.
     ``work``: a (sum T, N) float64 array for the forward vectors, reused across EM
     iterations (a fresh one costs a page fault per 4 kB: about 4 ms per 100,000 symbols
-    of 5 states, half an iteration).
+    of 5 states, half an iteration). ``module``: the kernel module to run (default:
+    ``kernels`` chooses for the model's size; the benchmark times both kinds).
     """
-    module, args = _arrays(emissions, symbols, startprob, trans, lengths)
+    module, args = _arrays(emissions, symbols, startprob, trans, lengths, module)
     sym, Bt, _, A, _, lengths = args
     T, N = sym.shape[0], A.shape[0]
     bounds = _bounds(lengths.size) if parallel else np.array([0, lengths.size])

@@ -7,9 +7,13 @@ The configuration is ``studies/conf`` (in the repository a link to the top-level
 ``data.KEY=...`` is short for ``study.data.KEY=...`` (the own-data studies ``validate``
 and ``rank``), and ``data.compare.NAME=...`` adds a named comparison set, so that
 ``python -m studies study=validate data.source='demos/*.csv'
-data.compare.policy='rollouts/*.csv'`` reads as a person would write it.
+data.compare.policy='rollouts/*.csv'`` reads as a person would write it. Tab
+completion (``eval "$(hmmskill -sc install=bash)"``) knows the shorthand too.
 """
 
+import contextlib
+import dataclasses
+import io
 import logging
 import os
 import re
@@ -30,7 +34,7 @@ from omegaconf import DictConfig
 
 from hmmskill.io.trajectories import TrajectoryError
 from studies.app import InputError, run_study
-from studies.config import register
+from studies.config import register, study_modules
 
 log = logging.getLogger("studies")
 _handlers = list(logging.root.handlers)
@@ -54,6 +58,41 @@ def expand_short_override(arg: str) -> str:
     if compare and prefix in ("", "+"):
         prefix = "++"  # a comparison set is a new key of a dict: add it or replace it
     return f"{prefix}study.data.{compare or ''}{arg[match.end():]}"
+
+
+def _has_data_keys(words: list[str]) -> bool:
+    """Whether the line's ``study=NAME`` is an own-data study (its schema has ``data``)."""
+    names = [w.split("=", 1)[1] for w in words if w.startswith("study=")]
+    module = study_modules().get(names[-1]) if names else None
+    return module is not None and any(f.name == "data"
+                                      for f in dataclasses.fields(module.SCHEMA))
+
+
+def short_candidates(words: list[str], candidates: list[str]) -> list[str]:
+    """Hydra's completions of the long form, given back in the short form the user is
+    typing (``study.data.source=`` for ``data.so`` -> ``data.source=``); ``data.``
+    itself is offered where the study has data keys."""
+    word = words[-1]
+    match = _SHORT.match(word)
+    if match is not None:
+        short = word[:match.end()]
+        long = expand_short_override(short)
+        return [short + c[len(long):] for c in candidates if c.startswith(long)]
+    if word and "data.".startswith(word) and _has_data_keys(words):
+        return [*candidates, "data."]
+    return candidates
+
+
+def _complete(query) -> None:
+    """Answer Hydra's completion query (``-sc query=bash``) for a line that may use the
+    shorthand: Hydra is asked about the line in long form, and what it offers for the
+    word being typed comes back in that word's form."""
+    words = os.environ["COMP_LINE"].split(" ")
+    os.environ["COMP_LINE"] = " ".join(expand_short_override(w) for w in words)
+    offered = io.StringIO()
+    with contextlib.redirect_stdout(offered):
+        query()
+    print(" ".join(short_candidates(words, offered.getvalue().split())))
 
 
 #: an absolute path: the console script is a module, for which Hydra would otherwise
@@ -122,6 +161,10 @@ def main(cfg: DictConfig) -> None:
 def cli() -> None:
     """The ``hmmskill`` command (a console script), the same as ``python -m studies``."""
     sys.argv[1:] = [expand_short_override(a) for a in sys.argv[1:]]
+    if "COMP_LINE" in os.environ and {"-sc", "--shell-completion"} & set(sys.argv) and any(
+            a.startswith("query=") for a in sys.argv):
+        _complete(main)
+        return
     _CLI_PID[0] = os.getpid()
     _stop_on_sigterm()  # a sweep's launcher process too: it releases its folder
     try:

@@ -12,8 +12,10 @@ HMM (seven in paper 001's joint space) against R one-stream HMMs. LBG, with its 
 settings and refined (``lbg_shift_rounds`` rounds of codeword shifts, then Lloyd to
 ``lbg_final_tol``), against scikit-learn's ``KMeans`` on one thread each, on vectors
 with structure (short-time spectra of a switching AR process). The simulators add their
-own timings through ``SIMULATOR_BENCHMARKS``. ``parts`` picks which of the three groups
-run (``[lbg]``: the LBG comparison alone).
+own timings through ``SIMULATOR_BENCHMARKS``. The ``kernels`` part shows where the
+generated kernels stop paying: for every state count in ``kernel_states``, their
+generation and compile time and their speed against the generic compiled kernels.
+``parts`` picks which of the four groups run (``[lbg]``: the LBG comparison alone).
 
 Every time is the best of ``repeats`` calls, or of as many as add up to 0.2 s for short
 ones, after one warm-up call (numba's compile or cache load excluded), in CPU time for
@@ -26,19 +28,25 @@ written and the results say how to install it.
 from __future__ import annotations
 
 import importlib
+import itertools
 import logging
 import os
 import resource
+import tempfile
 import time
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import matplotlib.pyplot as plt
 import numpy as np
 import rerun.blueprint as rrb
 from scipy.signal import lfilter
 
+from hmmskill import _kernels_generic
+from hmmskill._estimator import is_int
+from hmmskill import _kernels_numba as kernel_codegen
 from hmmskill.hmm import DiscreteHMM
 from hmmskill.spectra import short_time_spectra
 from hmmskill.topology import TOPOLOGIES, random_stochastic, start_mask, transition_mask
@@ -55,7 +63,7 @@ INSTALL_HINT = "pip install hmmlearn scikit-learn (or pip install -e '.[test]')"
 OURS = ("numba", "numba_parallel", "numpy")
 REFERENCES = ("hmmlearn", "kmeans")
 #: The groups of timings, in the order they run: ``study.parts`` picks from these.
-PARTS = ("hmm", "lbg", "simulators")
+PARTS = ("hmm", "kernels", "lbg", "simulators")
 
 
 @dataclass
@@ -64,6 +72,7 @@ class BenchmarkStudy:
 
     name: str = "benchmark"
     n_states: int = 5
+    kernel_states: list[int] = field(default_factory=lambda: [5, 10, 16, 20, 30, 40, 80])
     topologies: list[str] = field(default_factory=lambda: ["ergodic", "bakis"])
     em_iterations: int = 10
     scaling_lengths: list[int] = field(default_factory=lambda: [100_000, 1_000_000,
@@ -91,6 +100,9 @@ class BenchmarkStudy:
                          "sim_drive_minutes", "sim_operations", "em_iterations")
         require(len(self.topologies) > 0 and set(self.topologies) <= set(TOPOLOGIES),
                 "study.topologies", self.topologies, f"a non-empty list from {TOPOLOGIES}")
+        require(len(self.kernel_states) > 0 and all(is_int(n) and n >= 1
+                                                    for n in self.kernel_states),
+                "study.kernel_states", self.kernel_states, "a non-empty list of ints >= 1")
         require(all(n >= 2 for n in self.scaling_lengths), "study.scaling_lengths",
                 self.scaling_lengths, "lengths >= 2")
         require(self.sequence_length >= 2, "study.sequence_length", self.sequence_length,
@@ -165,6 +177,8 @@ def run(study: BenchmarkStudy, ctx: RunContext) -> None:
                     note=f"at the start, on {os.cpu_count()} cores: other processes slow "
                          "the wall-clock timings (numba_parallel, the simulators) most")
     timings = _hmm_benchmarks(study, ctx) if "hmm" in study.parts else []
+    if "kernels" in study.parts:
+        timings += _kernel_sizes(study, ctx)
     if "lbg" in study.parts:
         timings += _lbg_benchmark(study, ctx)
     for bench in SIMULATOR_BENCHMARKS if "simulators" in study.parts else ():
@@ -296,6 +310,62 @@ def _hmm_benchmarks(study: BenchmarkStudy, ctx: RunContext) -> list[Timing]:
                                 _limit_ns(start.transmat, n_sequences, limits), ctx)
             _fixed_cost(f"{case}/{topology}", seqs, study, topology, ctx)
     return timings + _streams(study, ctx)
+
+
+def _kernel_sizes(study: BenchmarkStudy, ctx: RunContext) -> list[Timing]:
+    """Where generated kernels stop paying: for every state count and topology, the
+    generated kernel's generation and compile time (in a fresh folder, wall clock) and
+    the nanoseconds per symbol and state of one forward-backward pass, generated against
+    the generic kernels (CPU time), and which of the two the library picks."""
+    seqs = _sequences(study, study.n_sequences, study.sequence_length, 1, ctx,
+                      "bench/kernels")
+    flat, lengths = np.concatenate(seqs)[:, None], np.array([len(s) for s in seqs])
+    timings = []
+    with tempfile.TemporaryDirectory(prefix="hmmskill-kernels-") as folder:
+        for topology, N in itertools.product(study.topologies, study.kernel_states):
+            start = _Params.random(N, [study.n_symbols], ctx.rng(f"bench/kernels/{N}"),
+                                   topology)
+            band = kernel_codegen._band(start.transmat)
+            terms, key = kernel_codegen.n_terms(N, band), f"kernels/{topology}/n{N}"
+            chosen = terms <= kernel_codegen.GENERATED_MAX_TERMS
+            ctx.results.add(f"{key}/terms", terms, note="transitions written out")
+            ctx.results.add(f"{key}/generated_chosen", int(chosen),
+                            note=f"1: generated (<= {kernel_codegen.GENERATED_MAX_TERMS} "
+                                 "terms), 0: generic")
+
+            def one_pass(module):
+                return lambda: kernel_codegen.posteriors(
+                    start.emissions, flat, start.startprob, start.transmat, lengths,
+                    keep_gamma=False, module=module)
+
+            per = 1e9 / (flat.shape[0] * N)
+            generic_s, generic = best_seconds(one_pass(_kernels_generic), study.repeats)
+            ctx.results.add(f"{key}/generic_ns", generic_s * per,
+                            note="per symbol and state, one forward-backward pass")
+            if terms > 4 * kernel_codegen.GENERATED_MAX_TERMS:
+                log.info("benchmark kernels %s: %d terms, not generated (past 4x the "
+                         "budget, compiling would take many minutes)", key, terms)
+                continue
+            log.info("benchmark kernels %s: generating and compiling %d terms", key, terms)
+            started = time.perf_counter()
+            module = kernel_codegen.load(N, band, Path(folder))
+            one_pass(module)()
+            compile_s = time.perf_counter() - started
+            generated_s, generated = best_seconds(one_pass(module), study.repeats,
+                                                  warmup=False)
+            ctx.results.add(f"{key}/compile_s", compile_s,
+                            note="generation, compilation and the first pass, wall clock")
+            ctx.results.add(f"{key}/generated_ns", generated_s * per,
+                            note="per symbol and state, one forward-backward pass")
+            ctx.results.add(f"{key}/generated_speedup", generic_s / generated_s,
+                            note="generic time / generated time")
+            ctx.results.add(f"{key}/loglik_rel_diff",
+                            float(np.max(np.abs(generated[0] - generic[0])
+                                         / np.abs(generic[0]))),
+                            note="generated against generic, largest per sequence")
+            timings.append(Timing(f"kernels/{topology}/n{N}", "generated", generated_s))
+            timings.append(Timing(f"kernels/{topology}/n{N}", "generic", generic_s))
+    return timings
 
 
 def _fixed_cost(case: str, seqs, study: BenchmarkStudy, topology: str,

@@ -162,3 +162,26 @@ def test_a_simulator_benchmark_needs_only_a_function_in_the_list(tmp_path, monke
     assert table.loc["sim/fake_world/python_s", "reproduced"] > 0
     assert "/benchmark/sim/fake_world/python" in read_row_counts(tmp_path / "recording.rrd")
     assert (tmp_path / "figures" / "benchmark_times.png").exists()
+
+
+def test_kernels_part_times_generated_against_generic_kernels(tmp_path):
+    """Where generated kernels stop paying: for each state count, the generated kernel
+    compiled in a fresh folder and timed beside the generic one, the same numbers from
+    both, and the speed-up the ratio of the two times."""
+    _, table, log = run_benchmark(tmp_path, "study.parts=[kernels]")
+
+    def value(quantity):
+        return float(table.loc[quantity, "reproduced"])
+
+    # Bakis with jumps of up to 2: 1 + 2 + 3 + 3 transitions into 4 states
+    terms = {("ergodic", 2): 4, ("ergodic", 4): 16, ("bakis", 2): 3, ("bakis", 4): 9}
+    for (topology, N), written in terms.items():
+        key = f"kernels/{topology}/n{N}"
+        assert value(f"{key}/terms") == written
+        assert value(f"{key}/generated_chosen") == 1
+        assert value(f"{key}/compile_s") > 0
+        assert value(f"{key}/loglik_rel_diff") < 1e-12
+        assert value(f"{key}/generated_speedup") == pytest.approx(
+            value(f"{key}/generic_ns") / value(f"{key}/generated_ns"), rel=1e-9)
+    assert "generating and compiling 16 terms" in log
+    assert not any(q.startswith(("hmm_", "lbg/", "sim/")) for q in table.index)

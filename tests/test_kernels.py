@@ -1,7 +1,7 @@
 """The forward-backward kernels on arrays: brute force, hmmlearn, and each other.
 
-Every kernel (numpy's chunked scans, numba's generated loops serial and parallel) must
-give the same log-likelihoods, posteriors and expected counts; brute-force enumeration
+Every kernel (numpy's chunked scans, numba's generated loops serial and parallel, and
+the generic compiled loops that run past the generated kernels' size) must give the same log-likelihoods, posteriors and expected counts; brute-force enumeration
 of state paths is the truth on tiny models, hmmlearn on long ones.
 """
 
@@ -12,7 +12,7 @@ import warnings
 import numpy as np
 import pytest
 
-from hmmskill import _kernels, _kernels_numba
+from hmmskill import _kernels, _kernels_generic, _kernels_numba
 from hmmskill.hmm import DiscreteHMM
 from hmmskill.topology import random_stochastic, start_mask, transition_mask
 
@@ -25,11 +25,27 @@ def numba_parallel(*args, **kwargs):
     return _kernels_numba.posteriors(*args, parallel=True, **kwargs)
 
 
+def generic(fn):
+    """``fn`` with the generic compiled kernels in place of the generated ones."""
+    def call(*args, **kwargs):
+        chosen = _kernels_numba.kernels
+        _kernels_numba.kernels = lambda N, band: _kernels_generic
+        try:
+            return fn(*args, **kwargs)
+        finally:
+            _kernels_numba.kernels = chosen
+    return call
+
+
 POSTERIORS = {"numpy": _kernels.posteriors, "numba": numba_serial,
-              "numba_parallel": numba_parallel}
+              "numba_parallel": numba_parallel, "generic": generic(numba_serial),
+              "generic_parallel": generic(numba_parallel)}
 LOGLIK = {"numpy": _kernels.forward_loglik,
           "numba": _kernels_numba.forward_loglik,
-          "numba_parallel": lambda *a: _kernels_numba.forward_loglik(*a, parallel=True)}
+          "numba_parallel": lambda *a: _kernels_numba.forward_loglik(*a, parallel=True),
+          "generic": generic(_kernels_numba.forward_loglik),
+          "generic_parallel": generic(
+              lambda *a: _kernels_numba.forward_loglik(*a, parallel=True))}
 
 
 def random_params(rng, N, sizes, topology, max_jump=2):
@@ -108,9 +124,11 @@ def test_long_and_batched_sequences_equal_hmmlearn(topology):
         for kernel in POSTERIORS:
             ours = LOGLIK[kernel]([B], symbols, pi, A, np.array(lengths))
             assert ours.sum() == pytest.approx(theirs, rel=1e-12), kernel
-            model = DiscreteHMM(N, M, topology, backend=kernel, init_params="")
+            model = DiscreteHMM(N, M, topology, backend=kernel.replace("generic", "numba"),
+                                init_params="")
             model.startprob_, model.transmat_, model.emissionprob_ = pi, A, [B]
-            model.fit(symbols, lengths, n_iter=1, floor=0.0)
+            fit = generic(model.fit) if kernel.startswith("generic") else model.fit
+            fit(symbols, lengths, n_iter=1, floor=0.0)
             assert model.history_[0] == pytest.approx(theirs, rel=1e-12), kernel
             for mine, their in ((model.startprob_, ref.startprob_),
                                 (model.transmat_, ref.transmat_),
@@ -118,7 +136,8 @@ def test_long_and_batched_sequences_equal_hmmlearn(topology):
                 np.testing.assert_allclose(mine, their, rtol=1e-10, atol=1e-13)
 
 
-def test_left_right_states_decay_to_zero_not_to_subnormals():
+@pytest.mark.parametrize("kernel", ["numba", "generic"])
+def test_left_right_states_decay_to_zero_not_to_subnormals(kernel):
     """A Bakis start (all mass in state 0) on a long sequence: the states the mass has
     left are exactly zero in the forward vectors (no subnormal number, which costs
     ~100x), and every result still equals the numpy kernel's (no flush there)."""
@@ -129,7 +148,7 @@ def test_left_right_states_decay_to_zero_not_to_subnormals():
     lengths = np.array([20_000])
     symbols = rng.integers(0, M, (20_000, 1))
     work = np.empty((20_000, N))
-    ours = _kernels_numba.posteriors(emissions, symbols, pi, A, lengths, work=work)
+    ours = POSTERIORS[kernel](emissions, symbols, pi, A, lengths, work=work)
     tiny = np.finfo(float).tiny
     assert not ((work > 0) & (work < tiny)).any()
     assert (work[-1, :-1] == 0).all() and work[-1, -1] > 0
@@ -167,7 +186,7 @@ def test_impossible_sequences_get_minus_infinity_and_no_counts():
     B /= B.sum(axis=1, keepdims=True)
     good = rng.integers(0, 3, (50, 1))
     bad = np.vstack([good[:10], [[3]], good[:5]])
-    for kernel in ("numba", "numba_parallel"):
+    for kernel in ("numba", "numba_parallel", "generic", "generic_parallel"):
         both = POSTERIORS[kernel]([B], np.vstack([good, bad]), pi, A, np.array([50, 16]))
         alone = POSTERIORS[kernel]([B], good, pi, A, np.array([50]))
         assert np.isfinite(both[0][0]) and both[0][1] == -np.inf
@@ -254,3 +273,35 @@ def test_a_first_compilation_is_announced_and_a_cached_one_is_not(tmp_path, monk
     with caplog.at_level("INFO", logger="hmmskill._kernels_numba"):
         _kernels_numba.kernels.__wrapped__(3, 2)
     assert "compiling" not in caplog.text
+
+
+def test_past_the_term_budget_the_generic_kernels_run_and_say_so(caplog):
+    """Generated kernels stop paying past GENERATED_MAX_TERMS (compile time grows faster
+    than the terms, and the written-out step falls behind the loops): an ergodic 40-state
+    model and a Bakis 200-state one take the generic kernels, a Bakis 40-state one (117
+    terms) and an ergodic 16-state one (256) are generated."""
+    assert _kernels_numba.n_terms(16, None) == 256 == _kernels_numba.GENERATED_MAX_TERMS
+    assert _kernels_numba.n_terms(4, 2) == 1 + 2 + 3 + 3
+    with caplog.at_level("INFO", logger="hmmskill._kernels_numba"):
+        assert _kernels_numba.kernels.__wrapped__(40, None) is _kernels_generic
+        assert _kernels_numba.kernels.__wrapped__(200, 2) is _kernels_generic
+    assert "40 states with 1600 possible transitions: the generic" in caplog.text
+    assert "200 states with 597 possible transitions" in caplog.text
+    for N, band in ((40, 2), (16, None)):
+        assert _kernels_numba.kernels(N, band) is not _kernels_generic
+
+
+def test_a_forty_state_model_fits_with_the_generic_kernels_as_with_numpy():
+    """Past the budget, a fit on the compiled backend (generic kernels) gives the numpy
+    backend's model, ergodic and Bakis; the Bakis zeros stay exact zeros."""
+    rng = np.random.default_rng(40)
+    seqs = [rng.integers(0, 6, 300) for _ in range(3)]
+    for topology in ("ergodic", "bakis"):
+        models = {b: DiscreteHMM(40, 6, topology, backend=b, random_state=1).fit(
+            seqs, n_iter=3, floor=1e-4) for b in ("numba", "numpy")}
+        np.testing.assert_allclose(models["numba"].transmat_, models["numpy"].transmat_,
+                                   rtol=1e-8, atol=1e-14)
+        np.testing.assert_allclose(models["numba"].score(seqs), models["numpy"].score(seqs),
+                                   rtol=1e-10)
+        outside = transition_mask(40, topology, 2) == 0
+        assert (models["numba"].transmat_[outside] == 0).all()

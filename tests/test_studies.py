@@ -280,6 +280,28 @@ def test_short_data_overrides_expand_to_the_study_keys(arg, expanded):
     assert expand_short_override(arg) == expanded
 
 
+@pytest.mark.parametrize("line, offered, not_offered", [
+    ("study=validate data.", ["data.source=", "data.columns.", "data.compare."],
+     ["study.data.source="]),
+    ("study=validate data.so", ["data.source="], []),
+    # an earlier short override no longer breaks the composition the query needs
+    ("study=validate data.source=x data.co", ["data.columns.", "data.compare."], []),
+    ("study=validate d", ["data.", "driver="], []),
+    ("study=toy d", ["driver="], ["data."]),
+    ("study=validate study.data.so", ["study.data.source="], []),
+])
+def test_tab_completion_knows_the_data_shorthand(tmp_path, line, offered, not_offered):
+    """Hydra's bash completion (what ``eval "$(hmmskill -sc install=bash)"`` installs
+    calls) offers the short ``data.`` keys in the form the user is typing."""
+    env = dict(os.environ, COMP_LINE=f"hmmskill {line}", COMP_POINT=str(len(line) + 9))
+    proc = subprocess.run([sys.executable, "-m", "studies", "-sc", "query=bash"], cwd=ROOT,
+                          env=env, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    words = proc.stdout.split()
+    assert set(offered) <= set(words), words
+    assert not set(not_offered) & set(words), words
+
+
 def test_a_users_mistake_is_one_line_without_a_traceback(tmp_path):
     proc = run_app("study=toy", "scale=smoke", "study.n_runs=-3",
                    f"hydra.run.dir={tmp_path / 'run'}", cwd=tmp_path)

@@ -6,6 +6,7 @@ defaults:
 
 name: benchmark
 n_states: 5
+kernel_states: ${scale:[5,10,16,20,30,40,80],[2,4]}  # generated against generic kernels
 topologies: [ergodic, bakis]     # both cases of every timing (bakis: the papers' model)
 em_iterations: 10                # Baum-Welch iterations a timed fit runs
 n_symbols: 256
@@ -21,6 +22,6 @@ lbg_levels: ${scale:256,64}
 lbg_repeats: ${scale:3,1}
 lbg_shift_rounds: 3              # LBG refined, benchmarked beside its defaults: shift rounds
 lbg_final_tol: 1.0e-4            # ... then Lloyd to this tolerance (LBG's final_tol)
-parts: [hmm, lbg, simulators]    # which timings run; [lbg]: the LBG comparison alone
+parts: [hmm, kernels, lbg, simulators]  # which timings run; [lbg]: the LBG comparison alone
 sim_drive_minutes: ${scale:10.0,0.5}  # simulated driving timed against the clock
 sim_operations: ${scale:10,2}          # SM^2 operations timed against the clock
