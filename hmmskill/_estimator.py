@@ -1,14 +1,40 @@
-"""scikit-learn's estimator contract (``get_params`` / ``set_params``) without depending on it.
+"""scikit-learn's estimator contract without depending on scikit-learn.
 
 Settings are the constructor's arguments, stored unchanged under their own names, so
-``sklearn.base.clone`` and grid searches work; what ``fit`` learns ends in ``_``.
+``sklearn.base.clone`` and grid searches work; what ``fit`` learns ends in ``_``. The
+tags scikit-learn (>= 1.6) asks every estimator for come from ``__sklearn_tags__``,
+which imports scikit-learn only when scikit-learn itself calls it (the documented
+protocol for estimators that do not subclass ``BaseEstimator``).
 """
 
 from __future__ import annotations
 
 import inspect
+import sys
+from functools import cache
 
 import numpy as np
+
+
+class NotFittedError(RuntimeError, ValueError, AttributeError):
+    """A method that needs a fitted estimator was called before ``fit``. Also a
+    ValueError and AttributeError, as scikit-learn's ``NotFittedError`` is."""
+
+
+@cache
+def _also_sklearns(sklearn_error: type) -> type:
+    return type("NotFittedError", (NotFittedError, sklearn_error),
+                {"__module__": __name__, "__doc__": NotFittedError.__doc__})
+
+
+def not_fitted(message: str) -> NotFittedError:
+    """The error to raise for a method called before ``fit``. Where scikit-learn is
+    loaded (its tools are in use), it is also scikit-learn's ``NotFittedError``, which
+    those tools recognise; scikit-learn is not imported for it (it takes 1.7 s)."""
+    sklearn = sys.modules.get("sklearn.exceptions")
+    if sklearn is None:
+        return NotFittedError(message)
+    return _also_sklearns(sklearn.NotFittedError)(message)
 
 
 def is_int(value) -> bool:
@@ -29,7 +55,21 @@ def _is_default(value, default) -> bool:
 
 
 class Estimator:
-    """Mixin: ``get_params`` and ``set_params`` from the constructor's signature."""
+    """Mixin: ``get_params`` and ``set_params`` from the constructor's signature, and
+    scikit-learn's tags. ``_transformer``: whether the estimator transforms its input
+    (the symbol encoder) rather than scoring it (the HMM)."""
+
+    _transformer = False
+
+    def __sklearn_tags__(self):
+        """An unsupervised estimator whose X is a list of sequences or trajectories
+        (not scikit-learn's 2-D array of samples) and that needs no y."""
+        from sklearn.utils import InputTags, Tags, TargetTags, TransformerTags
+
+        return Tags(estimator_type=None, target_tags=TargetTags(required=False),
+                    transformer_tags=(TransformerTags(preserves_dtype=[])
+                                      if self._transformer else None),
+                    input_tags=InputTags(one_d_array=False, two_d_array=False))
 
     @classmethod
     def _param_names(cls) -> list[str]:

@@ -310,11 +310,11 @@ def _kernel_dir() -> Path:
 
 
 #: Most transitions a generated kernel writes out (N^2 for an ergodic model, about
-#: (band + 1) N for a left-right one); past it, the generic kernel runs. Measured by the
-#: benchmark's ``kernels`` part (2 cores, numba 0.6x): an ergodic 16-state kernel (256
-#: terms) compiles in 18 s and runs 2.5x the generic one; at 20 states, 27-32 s and 2x;
-#: at 30, 188 s and slower than the generic one. Bakis (band 2) stays 2.6x faster up to
-#: 40 states (117 terms, 17 s).
+#: (band + 1) N for a left-right one); past it, the generic kernel runs. Where
+#: generation stops paying, measured by the benchmark's ``kernels`` part (the README's
+#: benchmark section has the numbers): within this budget a kernel compiles in under a
+#: minute, once per machine, and runs about twice the generic one or better; past it
+#: the compile time grows faster than the terms, to minutes, for a smaller gain.
 GENERATED_MAX_TERMS = 256
 
 

@@ -62,6 +62,7 @@ from operator import mul
 import numpy as np
 from scipy import special
 
+from hmmskill._estimator import not_fitted
 from hmmskill._ndekf import ACTIVATION_CODES, ndekf_train
 from hmmskill.io.progress import progress
 
@@ -525,7 +526,7 @@ class CascadeNetwork:
 
     def _check_fitted(self) -> None:
         if not hasattr(self, "units_"):
-            raise RuntimeError("CascadeNetwork is not fitted: call fit(X, Y) first")
+            raise not_fitted("CascadeNetwork is not fitted: call fit(X, Y) first")
 
 
 class NetworkCommittee:

@@ -193,7 +193,7 @@ class Corrector:
 
     def _symbol(self, window: np.ndarray):
         window = np.asarray(window, dtype=float).reshape(self.encoder.window, -1)
-        return self.encoder.transform(window)[0]
+        return self.encoder.encode(window)[0]
 
     def observe(self, executed: np.ndarray, proposed: np.ndarray) -> bool:
         """Judges one window of the operator's proposal, then takes the executed one in."""

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hmmskill._estimator import Estimator, is_int
+from hmmskill._estimator import Estimator, is_int, not_fitted
 from hmmskill.spectra import (
     FFT_MODES,
     SPECTRA,
@@ -23,7 +23,7 @@ from hmmskill.vq import LBG
 LAYOUTS = ("joined", "streams")
 
 
-@dataclass
+@dataclass(repr=False)  # Estimator's repr: the settings that differ from the defaults
 class SymbolEncoder(Estimator):
     """Encode (t, d) trajectories as symbol sequences (a scikit-learn estimator).
 
@@ -38,11 +38,12 @@ class SymbolEncoder(Estimator):
     `max_iter`, `split_eps`, and its refinements `shift_rounds` and `final_tol` (off by
     default: the papers' plain LBG); `random_state` seeds the codebooks' splits.
 
-    `fit(trajectories)` learns `normalizer_` (on the source, applied unchanged to
-    every trajectory transformed later), `codebooks_` (list of LBG), `n_dims_` d,
-    `n_streams_` (1 joined, d streams) and `n_symbols_` (int joined, list of ints
-    streams: the HMM's alphabet sizes). `transform` gives int symbols of shape (T,)
-    joined or (T, d) streams, with T = `n_windows(t)`.
+    `fit(X)` on a list of (t, d) trajectories learns `normalizer_` (on the source,
+    applied unchanged to every trajectory transformed later), `codebooks_` (list of
+    LBG), `n_dims_` d, `n_streams_` (1 joined, d streams) and `n_symbols_` (int joined,
+    list of ints streams: the HMM's alphabet sizes). `transform(X)` gives each one's
+    int symbols, of shape (T,) joined or (T, d) streams, with T = `n_windows(t)`;
+    `encode(x)` those of one trajectory.
     """
 
     window: int = 16
@@ -57,6 +58,8 @@ class SymbolEncoder(Estimator):
     shift_rounds: int = 0
     final_tol: float | None = None
     random_state: int | np.random.Generator | None = None
+
+    _transformer = True  # for scikit-learn's tags: symbols out, not scores
 
     def __post_init__(self) -> None:
         self._check_settings()
@@ -86,34 +89,37 @@ class SymbolEncoder(Estimator):
         """Symbols (windows) from t samples: floor((t - window) / hop) + 1, 0 if t < window."""
         return n_windows(t, self.window, self.effective_hop)
 
-    def fit(self, trajectories: list[np.ndarray]) -> SymbolEncoder:
-        """Fit the normalizer and the codebook(s) on the source trajectories."""
-        self._fit(trajectories)
+    def fit(self, X: list[np.ndarray], y=None) -> SymbolEncoder:
+        """Fit the normalizer and the codebook(s) on the source trajectories X, a list
+        of (t, d) arrays (``y`` is ignored: there for scikit-learn's pipelines)."""
+        self._fit(X)
         return self
 
-    def transform(self, trajectory: np.ndarray) -> np.ndarray:
-        """Symbols of one (t, d) trajectory: shape (T,) joined, (T, d) streams."""
+    def transform(self, X: list[np.ndarray]) -> list[np.ndarray]:
+        """Symbols of each trajectory of X (a list, as a scikit-learn transformer takes a
+        batch): (T,) joined or (T, d) streams each. All are checked before any is
+        encoded. One trajectory: ``encode``."""
         self._check_fitted()
-        return self.transform_many([trajectory])[0]
-
-    def transform_many(self, trajectories: list[np.ndarray]) -> list[np.ndarray]:
-        """Symbols of each trajectory; all are checked before any is encoded."""
-        self._check_fitted()
-        checked = check_trajectories(trajectories, self.window, self.n_dims_)
+        checked = check_trajectories(X, self.window, self.n_dims_)
         spectra = [self._spectra(x, i) for i, x in enumerate(checked)]
         return [self._encode(s, i) for i, s in enumerate(spectra)]
+
+    def encode(self, trajectory: np.ndarray) -> np.ndarray:
+        """Symbols of one (t, d) trajectory: shape (T,) joined, (T, d) streams."""
+        return self.transform([trajectory])[0]
 
     def features(self, trajectories: list[np.ndarray]) -> list[np.ndarray]:
         """Each trajectory's window vectors before quantization, (T, d * F): what the
         codebooks see, for a model of windows that needs no symbols (a baseline)."""
         self._check_fitted()
-        checked = check_trajectories(trajectories, self.window, self.n_dims_)
+        checked = check_trajectories(trajectories, self.window,
+                                     self.n_dims_)
         spectra = [self._spectra(x, i) for i, x in enumerate(checked)]
         return [s.reshape(len(s), -1) for s in spectra]
 
-    def fit_transform(self, trajectories: list[np.ndarray]) -> list[np.ndarray]:
-        """Fit on the trajectories and return their symbols."""
-        return [self._encode(s, i) for i, s in enumerate(self._fit(trajectories))]
+    def fit_transform(self, X: list[np.ndarray], y=None) -> list[np.ndarray]:
+        """Fit on the trajectories and return their symbols (as ``fit(X).transform(X)``)."""
+        return [self._encode(s, i) for i, s in enumerate(self._fit(X))]
 
     def _fit(self, trajectories):
         self._check_settings()
@@ -175,7 +181,7 @@ class SymbolEncoder(Estimator):
 
     def _check_fitted(self) -> None:
         if not hasattr(self, "codebooks_"):
-            raise RuntimeError("SymbolEncoder is not fitted: call fit(trajectories) first")
+            raise not_fitted("SymbolEncoder is not fitted: call fit(trajectories) first")
 
 
 def check_trajectories(
@@ -192,7 +198,9 @@ def check_trajectories(
     if isinstance(trajectories, np.ndarray) or not isinstance(trajectories, (list, tuple)):
         raise TypeError(
             "trajectories must be a list of (t, d) arrays, got "
-            f"{type(trajectories).__name__}; wrap a single trajectory in a list"
+            f"{type(trajectories).__name__}; wrap a single trajectory in a list (an "
+            "array is not read as a batch of its rows: that would make t trajectories "
+            "of d samples; SymbolEncoder.encode(x) takes one trajectory)"
         )
     if len(trajectories) == 0:
         raise ValueError("trajectories is an empty list")

@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import _kernels
-from ._estimator import Estimator, is_int, is_real
+from ._estimator import Estimator, is_int, is_real, not_fitted
 from .io.atomic import atomic_path
 from .metrics import free_parameters
 from .topology import TOPOLOGIES, random_stochastic, start_mask, transition_mask
@@ -134,8 +134,10 @@ class DiscreteHMM(Estimator):
 
     Parameters
     ----------
-    n_states : number of hidden states N.
-    n_symbols : alphabet size M (one stream) or a list of R alphabet sizes.
+    n_states : number of hidden states N (default 5, paper 001's).
+    n_symbols : alphabet size M (one stream) or a list of R alphabet sizes; ``None``
+        (the default): ``fit`` takes the largest symbol of each stream plus one, as
+        hmmlearn does. Learned either way: ``n_symbols_``.
     topology : ``"bakis"`` (left-right, paper 001 Eqs. 5-7) or ``"ergodic"``.
     max_jump : Bakis only: how many states ahead a transition may go (2 in the paper).
     random_state : seed or Generator for the random initial transition matrices.
@@ -155,7 +157,7 @@ class DiscreteHMM(Estimator):
         left out of ``init_params`` must be set by hand before ``fit``.
     verbose : print each iteration's log-likelihood and gain to stderr.
 
-    Learned (or set by hand): ``startprob_`` (N,), ``transmat_`` (N, N),
+    Learned (or set by hand): ``n_symbols_``, ``startprob_`` (N,), ``transmat_`` (N, N),
     ``emissionprob_`` (list of R arrays (N, M_r)); after ``fit`` also ``monitor_``,
     ``history_`` (its history as an array), ``n_iter_`` and ``converged_``.
 
@@ -166,8 +168,8 @@ class DiscreteHMM(Estimator):
 
     def __init__(
         self,
-        n_states: int,
-        n_symbols: int | Sequence[int],
+        n_states: int = 5,
+        n_symbols: int | Sequence[int] | None = None,
         topology: str = "bakis",
         max_jump: int = 2,
         random_state: int | np.random.Generator | None = None,
@@ -201,7 +203,7 @@ class DiscreteHMM(Estimator):
         s = {**self.get_params(), **overrides}
         if not is_int(s["n_states"]) or s["n_states"] < 1:
             raise ValueError(f"n_states must be a positive int, got {s['n_states']!r}")
-        sizes = _alphabet_sizes(s["n_symbols"])
+        sizes = None if s["n_symbols"] is None else _alphabet_sizes(s["n_symbols"])
         if s["topology"] not in TOPOLOGIES:
             raise ValueError(f"topology must be one of {TOPOLOGIES}, got {s['topology']!r}")
         if not is_int(s["max_jump"]) or s["max_jump"] < 1:
@@ -219,19 +221,46 @@ class DiscreteHMM(Estimator):
         tol = s["tol"]
         if tol is not None and (not is_real(tol) or np.isnan(tol)):
             raise ValueError(f"tol must be a number or None, got {tol!r}")
-        max_floor = 1.0 / max(sizes)
-        floor = s["floor"]
-        if not is_real(floor) or not 0.0 <= floor < max_floor:
-            raise ValueError(
-                f"floor must be in [0, 1/{max(sizes)} = {max_floor:g}) for "
-                f"n_symbols={s['n_symbols']!r} (a floor of 1/M makes every output "
-                f"probability uniform), got {floor!r}"
-            )
+        self._check_floor(s["floor"], sizes)
         _check_letters(s["params"], "params")
         _check_letters(s["init_params"], "init_params")
         if not isinstance(s["verbose"], (bool, np.bool_, int)):
             raise TypeError(f"verbose must be a bool, got {s['verbose']!r}")
         return s
+
+    @staticmethod
+    def _check_floor(floor, sizes: tuple[int, ...] | None) -> None:
+        """``floor`` in [0, 1/M) for the largest alphabet M (not yet known: [0, 1))."""
+        top = 1 if sizes is None else max(sizes)
+        if not is_real(floor) or not 0.0 <= floor < 1.0 / top:
+            raise ValueError(
+                f"floor must be in [0, 1/{top} = {1.0 / top:g}) for n_symbols="
+                f"{sizes[0] if sizes and len(sizes) == 1 else sizes!r} (a floor of 1/M "
+                f"makes every output probability uniform), got {floor!r}"
+            )
+
+    def _infer_symbols(self, X, lengths) -> None:
+        """``n_symbols_``: the given ``n_symbols``, or each stream's largest symbol in X
+        plus one. Data that is not integer symbols is left to ``_validated`` to name."""
+        if self.n_symbols is not None:
+            self.n_symbols_ = self.n_symbols
+            return
+        self.__dict__.pop("n_symbols_", None)
+        arrays = (self._cut(np.asarray(X), lengths, "X")
+                  if lengths is not None or not isinstance(X, (list, tuple)) else X)
+        arrays = [np.asarray(a) for a in arrays]
+        if not arrays or any(a.size == 0 or a.ndim not in (1, 2) for a in arrays):
+            raise ValueError("X has no symbols to infer n_symbols from: give n_symbols, or "
+                             "non-empty sequences (T,) or (T, R)")
+        R = 1 if arrays[0].ndim == 1 else arrays[0].shape[1]
+        try:
+            tops = np.max([np.asarray(a, float).reshape(len(a), -1).max(axis=0)
+                           for a in arrays], axis=0)
+        except ValueError:  # ragged streams, or not numbers: _validated names the problem
+            tops = np.zeros(R)
+        sizes = [int(m) + 1 if np.isfinite(m) and m >= 0 else 1 for m in tops]
+        self.n_symbols_ = sizes[0] if len(sizes) == 1 else sizes
+        self._check_floor(self.floor, tuple(sizes))
 
     def _kernels(self):
         """The kernel module of the backend: the compiled one is imported late, as
@@ -257,7 +286,12 @@ class DiscreteHMM(Estimator):
     @property
     def alphabet_sizes(self) -> tuple[int, ...]:
         """Alphabet size of every stream, as a tuple of R ints."""
-        return _alphabet_sizes(self.n_symbols)
+        if self.n_symbols is not None:
+            return _alphabet_sizes(self.n_symbols)
+        if "n_symbols_" not in self.__dict__:
+            raise not_fitted("n_symbols is not known yet: give it, or fit() infers it "
+                               "from the training sequences")
+        return _alphabet_sizes(self.n_symbols_)
 
     @property
     def n_streams(self) -> int:
@@ -362,7 +396,7 @@ class DiscreteHMM(Estimator):
         N = self.n_states
         for name, letter in zip(_PARAM_NAMES, PARAMS):
             if not hasattr(self, name):
-                raise RuntimeError(
+                raise not_fitted(
                     f"{name} is not set: call fit() (with {letter!r} in init_params) or "
                     "set it first"
                 )
@@ -495,6 +529,7 @@ class DiscreteHMM(Estimator):
                 f"n_init={s['n_init']} restarts need 't' in init_params (got "
                 f"{s['init_params']!r}): only the initial transition matrix is random"
             )
+        self._infer_symbols(X, lengths)
         flat, lengths = self._validated(X, lengths)
         self.__dict__.pop("stats_", None)  # partial_fit's counts belong to another model
         rng = np.random.default_rng(self.random_state)
@@ -540,6 +575,8 @@ class DiscreteHMM(Estimator):
         constructor's) is checked as in ``fit``. Returns self.
         """
         s = self._check_settings(**({} if floor is None else {"floor": floor}))
+        if not hasattr(self, "transmat_"):
+            self._infer_symbols(X, lengths)
         flat, lengths = self._validated(X, lengths)
         if not hasattr(self, "transmat_"):
             self.initialize()
@@ -555,8 +592,8 @@ class DiscreteHMM(Estimator):
         Counts add over sequences, so sets scored apart (on other machines, say) can be
         summed before one M-step.
         """
+        self._check_params()  # unfitted: say so before judging the data
         flat, lengths = self._validated(X, lengths)
-        self._check_params()
         return self._accumulate(flat, lengths)
 
     def score(self, X, lengths=None) -> float:
@@ -565,14 +602,14 @@ class DiscreteHMM(Estimator):
 
     def score_many(self, X, lengths=None, name: str = "sequences") -> np.ndarray:
         """Natural-log P(O | lambda) of each sequence, all computed in one batched pass."""
-        flat, lengths = self._validated(X, lengths, name)
         self._check_params()
+        flat, lengths = self._validated(X, lengths, name)
         return self._forward_loglik(flat, lengths)
 
     def score_samples(self, X, lengths=None) -> tuple[float, np.ndarray]:
         """(total log-likelihood, state posteriors P(q_t = i | O) of shape (n, N))."""
+        self._check_params()  # unfitted: say so before judging the data
         flat, lengths = self._validated(X, lengths)
-        self._check_params()
         loglik, gamma = self._checked_posteriors(flat, lengths)[:2]
         return float(loglik.sum()), gamma
 
@@ -580,11 +617,17 @@ class DiscreteHMM(Estimator):
         """State posteriors P(q_t = i | O), shape (n, N), the samples of all sequences."""
         return self.score_samples(X, lengths)[1]
 
+    def decode(self, X, lengths=None) -> tuple[float, np.ndarray]:
+        """(log-probability of the most likely state paths, summed over the sequences;
+        those paths joined, shape (n,)): hmmlearn's ``decode`` with Viterbi."""
+        self._check_params()
+        flat, lengths = self._validated(X, lengths)
+        paths = [self.viterbi(seq) for seq in np.split(flat, np.cumsum(lengths)[:-1])]
+        return float(sum(p for p, _ in paths)), np.concatenate([q for _, q in paths])
+
     def predict(self, X, lengths=None) -> np.ndarray:
         """The Viterbi state path of every sequence, joined: shape (n,)."""
-        flat, lengths = self._validated(X, lengths)
-        return np.concatenate([self.viterbi(seq)[1]
-                               for seq in np.split(flat, np.cumsum(lengths)[:-1])])
+        return self.decode(X, lengths)[1]
 
     def aic(self, X, lengths=None) -> float:
         """Akaike's criterion: -2 log L + 2 k, k = ``metrics.free_parameters(self)``."""
@@ -716,6 +759,7 @@ class DiscreteHMM(Estimator):
                         header["max_jump"], **training)
         except (KeyError, TypeError, ValueError) as exc:
             raise ValueError(f"{path} has a bad header ({exc!r})") from exc
+        model.n_symbols_ = model.n_symbols
         try:
             model.startprob_ = arrays["startprob"]
             model.transmat_ = arrays["transmat"]

@@ -29,6 +29,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.linalg import cho_factor, cho_solve
 
+from hmmskill._estimator import not_fitted
 from hmmskill.hmm import DiscreteHMM
 from hmmskill.similarity import split_subsequences
 
@@ -258,7 +259,7 @@ class MistakeMonitor:
     def statistics(self, sequence) -> np.ndarray:
         """The alarm statistic of every window of one sequence (each from its past)."""
         if not hasattr(self, "threshold_"):
-            raise RuntimeError("MistakeMonitor is not fitted: call fit(hmm, sequences, "
+            raise not_fitted("MistakeMonitor is not fitted: call fit(hmm, sequences, "
                                "minutes) first")
         return self._statistic(self._raw(sequence))
 
@@ -320,6 +321,6 @@ class MahalanobisMonitor:
     def statistics(self, features) -> np.ndarray:
         """The alarm statistic of every window of one (T, F) feature array."""
         if not hasattr(self, "threshold_"):
-            raise RuntimeError("MahalanobisMonitor is not fitted: call fit(features, "
+            raise not_fitted("MahalanobisMonitor is not fitted: call fit(features, "
                                "minutes) first")
         return self._statistic(self._raw(features))

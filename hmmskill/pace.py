@@ -158,7 +158,7 @@ class PaceExecutor:
     def observe(self, executed: np.ndarray, proposed: np.ndarray) -> None:
         """Takes the executed window in (the proposal is not judged: pace is the arm's)."""
         window = np.asarray(executed, dtype=float).reshape(self.encoder.window, -1)
-        self.filter.update(self.encoder.transform(window)[0])
+        self.filter.update(self.encoder.encode(window)[0])
         self._windows += 1
         self._judge = True
 

@@ -9,6 +9,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.signal import ShortTimeFFT, get_window
 
+from hmmskill._estimator import not_fitted
+
 SPECTRA = ("amplitude", "power", "signed", "waveform", "relative_waveform")
 #: The window features that keep the direction of motion: a window and its negative
 #: have the same amplitude and power spectra, so those cannot tell a move up from the
@@ -66,7 +68,7 @@ class Normalizer:
     def transform(self, x: np.ndarray) -> np.ndarray:
         """Return (x - mean_) / scale_ for one (t, d) trajectory."""
         if not hasattr(self, "mean_"):
-            raise RuntimeError("Normalizer is not fitted: call fit(trajectories) first")
+            raise not_fitted("Normalizer is not fitted: call fit(trajectories) first")
         x = np.asarray(x, dtype=float)
         if x.ndim != 2 or x.shape[1] != self.n_dims_:
             raise ValueError(

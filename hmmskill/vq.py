@@ -14,7 +14,7 @@ import numpy as np
 from scipy import sparse
 from scipy.cluster.vq import vq
 
-from hmmskill._estimator import is_int
+from hmmskill._estimator import is_int, not_fitted
 
 #: Beyond this many times the codebook's largest coordinate, `encode` finds a row's
 #: nearest codeword from the terms of ||x - c||^2 that depend on c, ||c||^2 - 2 x.c: far
@@ -222,7 +222,7 @@ class LBG:
         exact where the full distance rounds (see `RANGE_LIMIT`).
         """
         if not hasattr(self, "codebook_"):
-            raise RuntimeError("LBG is not fitted: call fit(X) first")
+            raise not_fitted("LBG is not fitted: call fit(X) first")
         X = _check_vectors(X, "X")
         if X.shape[1] != self.codebook_.shape[1]:
             raise ValueError(

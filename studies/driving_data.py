@@ -413,7 +413,7 @@ def command_symbols(settings: DrivingSettings, drives: dict[str, DriveLog],
     """
     encoder = settings.encoder.build(random_state=ctx.seed_for("encoder"))
     encoder.fit([drives[name].commands for name in DRIVERS])
-    symbols = {name: encoder.transform(d.commands) for name, d in drives.items()}
+    symbols = {name: encoder.encode(d.commands) for name, d in drives.items()}
     pieces = {name: split_subsequences(sym, settings.subsequence)
               for name, sym in symbols.items()}
     return encoder, symbols, pieces

@@ -152,7 +152,7 @@ class Scorer:
     def side(self, trajectories: list[np.ndarray], purpose: str,
              hmm_seed: str | None = None) -> Side:
         """``hmm_seed`` names the HMM's seed as another study does, to share its HMM."""
-        symbols = self.encoder.transform_many(trajectories)
+        symbols = self.encoder.transform(trajectories)
         pieces = pieces_of(symbols, self.subsequence)
         hmm = train_hmm(self.hmm, self.encoder.n_symbols_, pieces,
                         self.ctx.seed_for(hmm_seed or f"measures/hmm/{purpose}"))

@@ -126,7 +126,7 @@ def run(study: ModelSelectionStudy, ctx: RunContext) -> None:
                                                                               ctx)])
     encoder, _, pieces = command_symbols(study, {**sources, **tests}, ctx)
     on_roads = {label: [piece for road in commands for piece in split_subsequences(
-        encoder.transform(road), study.subsequence)] for label, commands in validations.items()}
+        encoder.encode(road), study.subsequence)] for label, commands in validations.items()}
     hmms = {name: validating_hmm(study, encoder, pieces[name], name, ctx) for name in DRIVERS}
     road_hmms = {name: validating_hmm(study, encoder, on_roads[name], f"{name}_validation",
                                       ctx) for name in DRIVERS}

@@ -101,7 +101,7 @@ def encode(config: EncoderConfig, sets: dict[str, list[np.ndarray]],
     """The encoder fitted on ``codebook_sets``'s trajectories, and every set's symbols."""
     encoder = config.build(random_state=seed)
     encoder.fit([x for name in codebook_sets for x in sets[name]])
-    return encoder, {name: encoder.transform_many(runs) for name, runs in sets.items()}
+    return encoder, {name: encoder.transform(runs) for name, runs in sets.items()}
 
 
 def pieces_of(sequences: list[np.ndarray], length: int) -> list[np.ndarray]:

@@ -304,7 +304,7 @@ def run(study: ValidateStudy, ctx: RunContext) -> None:
     check_source(study.encoder, sets[SOURCE], "study.data.source")
     encoder = study.encoder.build(random_state=ctx.seed_for("encoder"))
     encoder.fit([t.data for t in sets[SOURCE]])
-    symbols = {name: encoder.transform_many([t.data for t in trajectories])
+    symbols = {name: encoder.transform([t.data for t in trajectories])
                for name, trajectories in sets.items()}
     pieces = {name: [_split(s, study.subsequence) for s in seqs]
               for name, seqs in symbols.items()}

@@ -185,7 +185,7 @@ def heldout_by_hand(demos: Path) -> float:
     ctx = RunContext(demos, 0, "smoke", cache=None, recording=None)
     trajectories = [load_trajectory(p, time_column="time") for p in sorted(demos.glob("*.csv"))]
     encoder = study.encoder.build(random_state=ctx.seed_for("encoder"))
-    symbols = encoder.fit([t.data for t in trajectories]).transform_many(
+    symbols = encoder.fit([t.data for t in trajectories]).transform(
         [t.data for t in trajectories])
     pieces = [split_subsequences(s, study.subsequence, 1) for s in symbols]
     train = [p for ps in pieces[0::2] for p in ps]

@@ -190,7 +190,7 @@ def test_a_corrector_that_never_flags_reproduces_the_recorded_operation(model, m
     np.testing.assert_array_equal(run.operation.mistake_onsets, mistaken.mistake_onsets)
     assert not run.substituted.any() and not run.timed_out
     # The online monitor saw the recorded windows: its scores are the offline increments.
-    offline = hmm.log_increments(encoder.transform(mistaken.z[:, None]))
+    offline = hmm.log_increments(encoder.encode(mistaken.z[:, None]))
     np.testing.assert_allclose(corrector.log["statistic"], -offline, rtol=1e-9)
     raw = closed_loop.outcome(mistaken)
     assert raw == closed_loop.outcome(run.operation, run)
@@ -228,7 +228,7 @@ def test_with_a_mistake_monitor_the_run_is_the_recording_up_to_its_first_alarm(m
     minutes = sum(op.duration for op in operations) / 60
     monitor = MistakeMonitor("increment", "cusum", drift=0.5,
                              alarms_per_minute=8.0).fit(hmm, symbols, minutes)
-    offline = monitor.flags(encoder.transform(mistaken.z[:, None]))
+    offline = monitor.flags(encoder.encode(mistaken.z[:, None]))
     assert offline.any()
     first = int(np.argmax(offline))
     corrector = Corrector(hmm, encoder, reference, monitor)

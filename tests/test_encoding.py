@@ -204,7 +204,7 @@ def test_joined_layout_shapes_and_alphabet():
     enc = SymbolEncoder(window=16, n_levels=8, layout="joined", random_state=0).fit(src)
     assert enc.n_dims_ == 3 and enc.n_streams_ == 1 and enc.n_symbols_ == 8
     assert enc.codebooks_[0].codebook_.shape == (8, 3 * 16)
-    sym = enc.transform(src[1])
+    sym = enc.encode(src[1])
     assert sym.shape == (enc.n_windows(len(src[1])),) == (int(2 * 410 / 16) - 1,)
     assert np.issubdtype(sym.dtype, np.integer) and sym.min() >= 0 and sym.max() < 8
 
@@ -220,7 +220,7 @@ def test_streams_layout_shapes_and_alphabets():
     for r in range(3):
         assert set(np.concatenate([o[:, r] for o in out])) == set(range(8))
     for o, x in zip(out, src):
-        np.testing.assert_array_equal(o, enc.transform(x))
+        np.testing.assert_array_equal(o, enc.encode(x))
 
 
 def test_normalizer_fitted_on_source_applied_unchanged_to_others():
@@ -231,7 +231,7 @@ def test_normalizer_fitted_on_source_applied_unchanged_to_others():
     np.testing.assert_allclose(enc.normalizer_.scale_, pooled.std(axis=0))
     mean, scale = enc.normalizer_.mean_.copy(), enc.normalizer_.scale_.copy()
     other = signals(n=1, t=300, seed=9)[0] * 3.0 - 40.0
-    got = enc.transform(other)
+    got = enc.encode(other)
     np.testing.assert_array_equal(enc.normalizer_.mean_, mean)
     np.testing.assert_array_equal(enc.normalizer_.scale_, scale)
     spec = short_time_spectra((other - mean) / scale, 16)
@@ -274,7 +274,7 @@ def test_encoder_bad_input():
     src = signals()
     enc = SymbolEncoder(window=16, n_levels=4, random_state=0)
     with pytest.raises(RuntimeError, match="not fitted"):
-        enc.transform(src[0])
+        enc.encode(src[0])
     with pytest.raises(ValueError, match="empty list"):
         enc.fit([])
     with pytest.raises(TypeError, match="list of"):
@@ -295,9 +295,9 @@ def test_encoder_bad_input():
     assert not hasattr(enc, "codebooks_")  # every failure came before any work
     enc.fit(src)
     with pytest.raises(ValueError, match="trajectory 0 has 2 dimensions, expected 3"):
-        enc.transform(src[0][:, :2])
+        enc.encode(src[0][:, :2])
     with pytest.raises(ValueError, match="trajectory 1 has a non-finite"):
-        enc.transform_many([src[0], bad[2]])
+        enc.transform([src[0], bad[2]])
 
 
 def test_encoder_too_few_windows_for_the_codebook():

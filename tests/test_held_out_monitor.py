@@ -181,15 +181,15 @@ def test_a_planted_reversal_is_seen_by_the_waveform_and_not_by_the_amplitude(spe
     encoder = SymbolEncoder(window=16, hop=8, n_levels=16, spectrum=spectrum,
                             random_state=0).fit(train)
     hmm = DiscreteHMM(5, encoder.n_symbols_, "bakis", 2, random_state=0).fit(
-        encoder.transform_many(train), n_iter=10, floor=1e-4)
+        encoder.transform(train), n_iter=10, floor=1e-4)
     monitor = MistakeMonitor("increment", "window").fit(
-        hmm, encoder.transform_many(train), sum(len(x) for x in train) / FS / 60)
+        hmm, encoder.transform(train), sum(len(x) for x in train) / FS / 60)
     plain = np.concatenate([np.zeros(32), bell(80), np.zeros(30), bell(80, +1.0),
                             np.zeros(20)])
     down = slice(48, 72)  # windows 6 and 7 lie inside the downward move
     mirrored = plain.copy()  # ... reversed there, about the source's mean
     mirrored[down] = 2 * encoder.normalizer_.mean_[0] - plain[down]
-    symbols = [encoder.transform(v[:, None]) for v in (plain, mirrored)]
+    symbols = [encoder.encode(v[:, None]) for v in (plain, mirrored)]
     stats = [monitor.statistics(s) for s in symbols]
     inside = [6, 7]
     if spectrum == "amplitude":

@@ -4,6 +4,7 @@ parameters, convergence, information criteria. hmmlearn is the reference."""
 
 import pickle
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -82,8 +83,8 @@ def test_fit_returns_self_keeps_settings_and_learns_only_underscored_attributes(
     assert model.fit(seqs) is model
     assert model.get_params() == {k: before[k] for k in model.get_params()}
     learned = set(vars(model)) - set(before)
-    assert learned == {"startprob_", "transmat_", "emissionprob_", "monitor_", "history_",
-                       "n_iter_", "converged_"}
+    assert learned == {"n_symbols_", "startprob_", "transmat_", "emissionprob_", "monitor_",
+                       "history_", "n_iter_", "converged_"}
     trajectories = [np.random.default_rng(i).standard_normal((80, 2)) for i in range(3)]
     encoder = SymbolEncoder(window=8, n_levels=4, random_state=0)
     before = set(vars(encoder))
@@ -102,10 +103,16 @@ def test_fit_is_idempotent_and_survives_pickling():
 
 
 def test_unfitted_estimators_say_so():
-    with pytest.raises(RuntimeError, match=r"startprob_ is not set: call fit\(\)"):
+    """Before fit: an error that names what is missing, and that scikit-learn's tools
+    recognise as its NotFittedError (also a RuntimeError, as it was before)."""
+    from sklearn.exceptions import NotFittedError
+
+    with pytest.raises(NotFittedError, match=r"startprob_ is not set: call fit\(\)"):
         DiscreteHMM(3, 6).score(np.array([0, 1]))
     with pytest.raises(RuntimeError, match="not fitted"):
-        SymbolEncoder().transform(np.zeros((20, 1)))
+        SymbolEncoder().encode(np.zeros((20, 1)))
+    with pytest.raises(NotFittedError, match="n_symbols is not known yet: give it, or fit"):
+        DiscreteHMM(3).initialize()
 
 
 # sklearn's common checks (sklearn.utils.estimator_checks) that apply to an estimator of
@@ -118,6 +125,10 @@ APPLICABLE = [
     "check_set_params",
     "check_parameters_default_constructible",
     "check_mixin_order",
+    "check_estimator_tags_renamed",
+    "check_valid_tag_types",
+    "check_estimators_unfitted",
+    "check_transformers_unfitted",
 ]
 # Those that cannot apply, and why. Every other check feeds fit a float feature matrix
 # (make_blobs or a regression set) and compares predictions with targets: our fit takes
@@ -128,20 +139,16 @@ INAPPLICABLE = {
     "check_do_not_raise_errors_in_init_or_set_params":
         "settings are also checked in the constructor, on purpose: a study's config "
         "builds the estimator to fail before any work (issue 14); fit checks again",
-    "check_estimator_tags_renamed": "needs __sklearn_tags__, i.e. inheriting "
-        "sklearn.base.BaseEstimator; scikit-learn is not a runtime dependency",
-    "check_valid_tag_types": "as check_estimator_tags_renamed",
-    "check_fit_score_takes_y": "fit(X, lengths) follows hmmlearn: the second argument "
-        "is the sequence lengths, not a target",
+    "check_fit_score_takes_y": "float feature data (fit and score take y=None in the "
+        "second place, as pipelines pass it: hmmlearn's lengths)",
     "check_estimators_overwrite_params": "float feature data; see "
         "test_fit_returns_self_keeps_settings_and_learns_only_underscored_attributes",
     "check_dont_overwrite_parameters": "float feature data; see the same test",
     "check_estimators_fit_returns_self": "float feature data; see the same test",
     "check_readonly_memmap_input": "float feature data",
-    "check_estimators_unfitted": "float feature data; see test_unfitted_estimators_say_so",
     "check_n_features_in_after_fitting": "no n_features_in_: sequences have n_streams, "
         "trajectories n_dims_",
-    "check_positive_only_tag_during_fit": "needs tags",
+    "check_positive_only_tag_during_fit": "float feature data",
     "check_fit_idempotent": "float feature data; see "
         "test_fit_is_idempotent_and_survives_pickling",
     "check_estimators_pickle": "float feature data; see the same test",
@@ -172,6 +179,97 @@ def test_inapplicable_sklearn_checks_exist_and_fail_for_their_reason():
     with pytest.raises(ValueError, match="n_states must be a positive int"):
         estimator_checks.check_do_not_raise_errors_in_init_or_set_params(
             "DiscreteHMM", ESTIMATORS[0])
+
+
+def test_n_symbols_is_inferred_from_the_training_sequences():
+    """Without n_symbols, fit takes each stream's largest symbol plus one (hmmlearn's
+    rule); the model then equals one given that alphabet, and the floor is checked
+    against the inferred size."""
+    seqs = data(4, M=6)
+    top = max(int(s.max()) for s in seqs) + 1
+    inferred = DiscreteHMM(3, random_state=1).fit(seqs)
+    given = DiscreteHMM(3, top, random_state=1).fit(seqs)
+    assert inferred.n_symbols_ == top and given.n_symbols_ == top
+    assert inferred.n_symbols is None  # the setting is left as given
+    np.testing.assert_array_equal(inferred.emissionprob_[0], given.emissionprob_[0])
+    two = data(5, M=4, streams=2)
+    tops = [max(int(s[:, r].max()) for s in two) + 1 for r in range(2)]
+    assert DiscreteHMM(3, random_state=0).fit(two).n_symbols_ == tops
+    with pytest.raises(ValueError, match=r"floor must be in \[0, 1/4 = 0.25\)"):
+        DiscreteHMM(3, floor=0.3).fit([np.array([0, 1, 2, 3, 3])])
+    with pytest.raises(ValueError, match="X: sequence 1 must hold integer symbols"):
+        DiscreteHMM(3).fit([np.array([0, 1]), np.array([0.5, 1.0])])
+
+
+def test_decode_is_hmmlearns_and_the_sum_of_the_viterbi_paths():
+    seqs = data(6)
+    model = DiscreteHMM(3, 6, "ergodic", random_state=0).fit(seqs)
+    X, lengths = joined(seqs)
+    logprob, states = model.decode(X, lengths)
+    paths = [model.viterbi(s) for s in seqs]
+    assert logprob == pytest.approx(sum(p for p, _ in paths), rel=1e-12)
+    np.testing.assert_array_equal(states, np.concatenate([q for _, q in paths]))
+    np.testing.assert_array_equal(model.predict(seqs), states)
+    ref_logprob, ref_states = reference(model).decode(X, lengths)
+    assert logprob == pytest.approx(ref_logprob, rel=1e-10)
+    np.testing.assert_array_equal(states, ref_states)
+
+
+def test_the_encoder_transforms_a_batch_and_refuses_one_array():
+    """transform takes a list, as a transformer takes a batch; one (t, d) array is
+    refused (read as a batch of its rows it would be t trajectories of d samples)."""
+    rng = np.random.default_rng(0)
+    trajectories = [rng.standard_normal((80, 2)) for _ in range(3)]
+    encoder = SymbolEncoder(window=8, n_levels=4, random_state=0)
+    symbols = encoder.fit_transform(trajectories)
+    for mine, again, one in zip(symbols, encoder.transform(trajectories), trajectories):
+        np.testing.assert_array_equal(mine, again)
+        np.testing.assert_array_equal(mine, encoder.encode(one))
+    with pytest.raises(TypeError, match=r"got ndarray; wrap a single trajectory in a list"):
+        encoder.transform(trajectories[0])
+    assert repr(encoder) == "SymbolEncoder(window=8, n_levels=4, random_state=0)"
+
+
+def pipeline_data(seed=0, n=9):
+    """Noisy sine trajectories of random phase: a smooth style to encode and model."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(400) / 50
+    return [np.sin(2 * np.pi * 0.5 * t + p)[:, None] + 0.1 * rng.standard_normal((400, 1))
+            for p in rng.uniform(0, 2 * np.pi, n)]
+
+
+def test_a_pipeline_of_encoder_and_hmm_fits_and_scores_as_the_two_steps_do():
+    from sklearn.model_selection import KFold, cross_val_score
+    from sklearn.pipeline import make_pipeline
+
+    X = pipeline_data()
+    pipe = make_pipeline(SymbolEncoder(n_levels=8, random_state=0),
+                         DiscreteHMM(3, random_state=0)).fit(X)
+    encoder = SymbolEncoder(n_levels=8, random_state=0).fit(X)
+    hmm = DiscreteHMM(3, random_state=0).fit(encoder.transform(X))
+    assert pipe.score(X) == pytest.approx(hmm.score(encoder.transform(X)), rel=1e-12)
+    assert pipe[-1].n_symbols_ == encoder.n_symbols_ == 8
+    scores = cross_val_score(pipe, X, cv=KFold(3))
+    assert scores.shape == (3,) and np.isfinite(scores).all() and (scores < 0).all()
+
+
+def readme_block(marker: str) -> str:
+    """The README's Python block that contains ``marker``."""
+    text = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    blocks = text.split("```python\n")[1:]
+    found = [b.split("```")[0] for b in blocks if marker in b]
+    assert len(found) == 1, f"one README block with {marker!r}, found {len(found)}"
+    return found[0]
+
+
+def test_the_readmes_grid_search_runs():
+    """The README's example, run as written on trajectories of its ``trajectories``."""
+    namespace = {"trajectories": pipeline_data(1, n=6)}
+    exec(readme_block("GridSearchCV"), namespace)
+    search = namespace["search"]
+    assert set(search.best_params_) == {"symbolencoder__n_levels", "discretehmm__n_states"}
+    assert len(search.cv_results_["params"]) == 4
+    assert np.isfinite(search.cv_results_["mean_test_score"]).all()
 
 
 def test_top_level_exports():

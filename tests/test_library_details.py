@@ -222,7 +222,7 @@ def test_n_coefficients_names_a_bad_mode():
 
 def test_encoder_not_fitted_is_a_runtime_error():
     with pytest.raises(RuntimeError, match=r"SymbolEncoder is not fitted: call fit"):
-        SymbolEncoder().transform_many([np.zeros((20, 1))])
+        SymbolEncoder().transform([np.zeros((20, 1))])
 
 
 # ---------------------------------------------------------------- sampling
@@ -362,9 +362,9 @@ def test_encoder_edge_settings_and_messages():
         with pytest.raises(ValueError, match=f"^{field} must be one of"):
             SymbolEncoder(**{field: "nope"})
     encoder = SymbolEncoder(window=8, n_levels=2, random_state=0).fit(x)
-    assert encoder.transform(np.zeros((8, 1))).shape == (1,)  # exactly one window
+    assert encoder.encode(np.zeros((8, 1))).shape == (1,)  # exactly one window
     with pytest.raises(ValueError, match="trajectory 0 has 7 samples, fewer than the window"):
-        encoder.transform(np.zeros((7, 1)))
+        encoder.encode(np.zeros((7, 1)))
     with pytest.raises(ValueError, match=r"must be a \(t, d\) array with d >= 1"):
         encoder.fit([np.zeros((20, 0))])
     with pytest.raises(TypeError, match="trajectories must be a list of .* got list_iterator"):
@@ -381,7 +381,7 @@ def test_a_failed_refit_leaves_the_encoder_unfitted():
     with pytest.raises(ValueError, match="fewer than n_levels"):
         encoder.set_params(n_levels=4096).fit(x)
     with pytest.raises(RuntimeError, match="not fitted"):
-        encoder.transform(x[0])
+        encoder.encode(x[0])
 
 
 def test_an_overflowing_comparison_is_an_error_not_a_warning():
@@ -390,7 +390,7 @@ def test_an_overflowing_comparison_is_an_error_not_a_warning():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         with pytest.raises(ValueError, match="trajectory 0: its power spectra overflow"):
-            encoder.transform(x[0] * 1e200)
+            encoder.encode(x[0] * 1e200)
 
 
 # ---------------------------------------------------------------- fit and parameters

@@ -201,7 +201,7 @@ def test_input_far_outside_the_source_range_gets_codewords_by_direction_not_symb
     # spectrum points at, the same at any scale, and not codeword 0 for all.
     source = signals()
     encoder = SymbolEncoder(window=8, n_levels=8, spectrum=spectrum, random_state=0).fit(source)
-    far = [encoder.transform(source[1] * scale) for scale in (1e10, 1e60)]
+    far = [encoder.encode(source[1] * scale) for scale in (1e10, 1e60)]
     np.testing.assert_array_equal(far[0], far[1])
     assert len(np.unique(far[0])) > 1
 
@@ -210,7 +210,7 @@ def test_input_whose_spectra_overflow_is_an_error_naming_the_trajectory():
     source = signals()
     encoder = SymbolEncoder(window=8, n_levels=8, spectrum="power", random_state=0).fit(source)
     with pytest.raises(ValueError, match=r"trajectory 1\b.*overflow"):
-        encoder.transform_many([source[0], source[1] * 1e200])
+        encoder.transform([source[0], source[1] * 1e200])
 
 
 def test_a_source_whose_variance_overflows_is_named():
@@ -249,7 +249,7 @@ def test_complex_input_is_refused():
         SymbolEncoder(window=8, n_levels=4).fit([source[0], source[1] * (1 + 1j)])
     encoder = SymbolEncoder(window=8, n_levels=4, random_state=0).fit(source)
     with pytest.raises(TypeError, match="trajectory 0 is complex"):
-        encoder.transform(source[0].astype(complex))
+        encoder.encode(source[0].astype(complex))
 
 
 def test_one_codeword_is_an_error():

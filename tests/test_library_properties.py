@@ -201,12 +201,12 @@ def test_encoder_symbol_counts_and_ranges(seed, layout, t):
     rng = np.random.default_rng(seed)
     source = [np.cumsum(rng.standard_normal((100, 2)), axis=0) for _ in range(3)]
     encoder = SymbolEncoder(window=8, n_levels=4, layout=layout, random_state=seed).fit(source)
-    symbols = encoder.transform(rng.standard_normal((t, 2)))
+    symbols = encoder.encode(rng.standard_normal((t, 2)))
     assert len(symbols) == encoder.n_windows(t) == (t - 8) // 4 + 1
     assert symbols.shape == ((len(symbols),) if layout == "joined" else (len(symbols), 2))
     sizes = np.atleast_1d(encoder.n_symbols_)
     assert symbols.min() >= 0 and np.all(np.atleast_2d(symbols.T).T.max(axis=0) < sizes)
-    np.testing.assert_array_equal(encoder.fit_transform(source)[1], encoder.transform(source[1]))
+    np.testing.assert_array_equal(encoder.fit_transform(source)[1], encoder.encode(source[1]))
 
 
 @settings(max_examples=50, deadline=None)

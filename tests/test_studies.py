@@ -325,7 +325,7 @@ def test_toy_sigmas_match_the_library_by_hand(smoke_sweep):
     encoder = study.encoder.build(random_state=ctx.seed_for("encoder"))
     encoder.fit([y[:, None] for y in outputs["system"]])
     pieces = {name: [p for y in runs
-                     for p in split_subsequences(encoder.transform(y[:, None]),
+                     for p in split_subsequences(encoder.encode(y[:, None]),
                                                  study.subsequence)]
               for name, runs in outputs.items()}
     hmm = study.hmm.fit(study.hmm.build(encoder.n_symbols_, ctx.seed_for("hmm")),

@@ -45,7 +45,7 @@ class HeldOut:
     def judge(self, fold: int, signal: np.ndarray) -> tuple[np.ndarray, float]:
         """The alarm statistic of a new (T, d) signal under one fold's monitor, and its
         threshold."""
-        symbols = self.models[fold].encoder.transform(signal)
+        symbols = self.models[fold].encoder.encode(signal)
         detector = self.detectors[fold]
         return detector.statistics(symbols), detector.threshold_
 

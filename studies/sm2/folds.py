@@ -51,7 +51,7 @@ class FoldModel:
     hmm: DiscreteHMM
 
     def symbols(self, signals) -> list[np.ndarray]:
-        return self.encoder.transform_many(signals)
+        return self.encoder.transform(signals)
 
     def calibration_minutes(self, operations) -> float:
         """The calibration operations' total duration in minutes (the alarm budget's)."""

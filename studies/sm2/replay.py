@@ -36,7 +36,7 @@ def selection(study, hmm, encoder, symbols, operations, best, worst, held_out, c
     ctx.results.add("replay/nominal_posture/joint_rms_rad",
                     float(np.sqrt(np.mean((replay.joints[:n] - chosen.joints[:n]) ** 2))),
                     note="... while the joint paths differ (redundancy, section 4.2)")
-    replay_increments = hmm.log_increments(encoder.transform(SIGNALS[study.SPACE](replay)))
+    replay_increments = hmm.log_increments(encoder.encode(SIGNALS[study.SPACE](replay)))
     ctx.results.add("replay/nominal_posture/score", float(replay_increments.sum()),
                     note=f"log P(O|lambda) of the replay; the recording scored "
                          f"{increments[best].sum():.1f} (joint space sees the other "
@@ -98,7 +98,7 @@ def _log_run(study, name, op, encoder, increment, judged, ctx):
         for j in range(op.joints.shape[1]):
             ctx.recording.series(f"signals/joints/j{j + 1}", op.joints[:, j],
                                  seconds_per_step=dt)
-    symbols = encoder.transform(SIGNALS[study.SPACE](op)).reshape(len(increment), -1)
+    symbols = encoder.encode(SIGNALS[study.SPACE](op)).reshape(len(increment), -1)
     ends = window_end_samples(len(increment), encoder.window, encoder.effective_hop)
     for r in range(symbols.shape[1]):
         suffix = f"/j{r + 1}" if symbols.shape[1] > 1 else ""
