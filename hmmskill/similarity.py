@@ -31,7 +31,7 @@ def normalized_probability(hmm: DiscreteHMM, sequences: Sequence[np.ndarray]) ->
     return float(np.exp(_log_per_symbol(hmm, sequences, "sequences")))
 
 
-def similarity(
+def stochastic_similarity(
     hmm_u: DiscreteHMM,
     source_sequences: Sequence[np.ndarray],
     other_sequences: Sequence[np.ndarray],

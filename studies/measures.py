@@ -42,7 +42,7 @@ from hmmskill.measures import (
     paired_rms,
     sample_sequences,
 )
-from hmmskill.similarity import similarity, symmetric_similarity
+from hmmskill.similarity import stochastic_similarity, symmetric_similarity
 from hmmskill.worlds import difference
 from hmmskill.worlds.graded import DRIVER_FAMILIES, TOY_FAMILIES, toy_variant
 
@@ -162,7 +162,7 @@ class Scorer:
 
     def measures(self, u: Side, v: Side) -> dict[str, float]:
         """Every HMM and histogram measure of ``v`` against the source ``u``."""
-        return {"sigma": similarity(u.hmm, u.pieces, v.pieces),
+        return {"sigma": stochastic_similarity(u.hmm, u.pieces, v.pieces),
                 "symmetric": symmetric_similarity(u.hmm, v.hmm, u.pieces, v.pieces),
                 "loglik": log_likelihood_per_symbol(u.hmm, v.pieces),
                 "juang_rabiner": juang_rabiner_distance(u.hmm, v.hmm, u.samples, v.samples),

@@ -36,7 +36,11 @@ import rerun.blueprint as rrb
 from scipy.stats import spearmanr, wasserstein_distance
 
 from hmmskill.offline import offline_errors
-from hmmskill.similarity import similarity, split_subsequences, symmetric_similarity
+from hmmskill.similarity import (
+    split_subsequences,
+    stochastic_similarity,
+    symmetric_similarity,
+)
 
 from .app import RunContext
 from .config import require, require_list
@@ -132,11 +136,11 @@ def run(study: ModelSelectionStudy, ctx: RunContext) -> None:
                                       ctx) for name in DRIVERS}
     for row in rows:
         own, label = row["driver"], row["label"]
-        row["sigma_test"] = similarity(hmms[own], pieces[own], pieces[label])
+        row["sigma_test"] = stochastic_similarity(hmms[own], pieces[own], pieces[label])
         row["symmetric_test"] = symmetric_similarity(
             hmms[own], validating_hmm(study, encoder, pieces[label], label, ctx),
             pieces[own], pieces[label])
-        row["sigma"] = similarity(road_hmms[own], on_roads[own], on_roads[label])
+        row["sigma"] = stochastic_similarity(road_hmms[own], on_roads[own], on_roads[label])
         row["symmetric"] = symmetric_similarity(
             road_hmms[own], validating_hmm(study, encoder, on_roads[label],
                                            f"{label}_validation", ctx),

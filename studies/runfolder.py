@@ -53,8 +53,44 @@ def safe_name(*parts) -> str:
     return text
 
 
+#: Overrides a job folder does not name: the study is named anyway, the cache never
+#: changes a number.
+UNNAMED_KEYS = ("study", "cache_dir", "use_cache")
+#: Longest value a job folder shows in full; a longer one is cut (the hash keeps names
+#: of different jobs apart).
+SHORT_VALUE = 24
+
+
+def short_override(override: str) -> tuple[str, str]:
+    """``(key, value)`` of one override as a folder name shows it: no ``+``/``~``
+    prefix, ``study.`` dropped (``study.data.`` becomes the ``data.`` shorthand), and a
+    path value by its last part (``data/runs/*.csv`` -> ``*.csv``), cut to
+    ``SHORT_VALUE`` characters."""
+    key, _, value = override.lstrip("+~").partition("=")
+    key = key.removeprefix("study.")
+    value = value.rstrip("/").rsplit("/", 1)[-1]
+    if len(value) > SHORT_VALUE:
+        value = value[:SHORT_VALUE - 1] + "~"
+    return key, value
+
+
+def job_folder(num, study, overrides) -> str:
+    """A sweep job's folder: its number, the study and its overrides in short form, by
+    key (as Hydra's ``override_dirname``), so that what a sweep varies stays readable
+    beside long data paths. Bounded as ``safe_name``; where a value was shortened, a
+    hash of the full overrides keeps two jobs whose short forms agree apart."""
+    named = [o for o in overrides if o.lstrip("+~").partition("=")[0] not in UNNAMED_KEYS]
+    shown = sorted(short_override(o) for o in named)
+    name = safe_name(num, study, ",".join(f"{k}={v}" if v else k for k, v in shown))
+    if all(short_override(o)[1] == o.lstrip("+~").partition("=")[2] for o in named):
+        return name
+    digest = hashlib.sha256(",".join(sorted(named)).encode()).hexdigest()[:8]
+    return f"{name[:MAX_NAME - 9]}~{digest}"
+
+
 OmegaConf.register_new_resolver("unique", unique_suffix, use_cache=True, replace=True)
 OmegaConf.register_new_resolver("safe_name", safe_name, replace=True)
+OmegaConf.register_new_resolver("job_folder", job_folder, replace=True)
 
 
 class FolderInUse(RuntimeError):

@@ -24,7 +24,11 @@ import pandas as pd
 import rerun.blueprint as rrb
 
 from hmmskill.metrics import free_parameters
-from hmmskill.similarity import bootstrap_similarity, similarity, symmetric_similarity
+from hmmskill.similarity import (
+    bootstrap_similarity,
+    stochastic_similarity,
+    symmetric_similarity,
+)
 from hmmskill.worlds import difference as toy
 
 from .app import InputError, RunContext
@@ -216,7 +220,7 @@ def _evaluate(study, world: World, s: dict, ctx: RunContext) -> list[dict]:
                                                 block=study.bootstrap_block,
                                                 random_state=ctx.seed_for(f"boot/{v}/{u}"))
             rows.append({"kind": "sigma", "cell": f"{world.name}/{v}/{u}",
-                         "sigma": similarity(hmms[u], train[u], compared),
+                         "sigma": stochastic_similarity(hmms[u], train[u], compared),
                          "low": low, "high": high})
         n_train = sum(len(p) for p in train[u])
         rows.append({"kind": "budget", "cell": f"{world.name}/{u}",

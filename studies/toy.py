@@ -20,7 +20,7 @@ from hmmskill.io.progress import progress
 from hmmskill.monitor import subsequence_scores
 from hmmskill.similarity import (
     bootstrap_similarity,
-    similarity,
+    stochastic_similarity,
     symmetric_similarity,
 )
 from hmmskill.worlds import difference as toy
@@ -156,7 +156,7 @@ def _stochastic_similarity(study: ToyStudy, ctx: RunContext) -> None:
     sigmas = {}
     for name in progress(("system_fresh", *MODELS), desc="sigma and its bootstrap",
                          unit="process"):
-        sigma = similarity(hmm, pieces["system"], pieces[name])
+        sigma = stochastic_similarity(hmm, pieces["system"], pieces[name])
         low, high, _ = bootstrap_similarity(hmm, pieces["system"], pieces[name],
                                             n_boot=study.n_boot, block=study.bootstrap_block,
                                             random_state=ctx.seed_for(f"boot/{name}"))
@@ -259,7 +259,7 @@ def _coverage_replicate(study: ToyStudy, ctx: RunContext, r: int) -> dict:
                     ctx.seed_for(f"{prefix}/hmm"))
     covered = {}
     for name in ("system_fresh", *MODELS):
-        target = 1.0 if name == "system_fresh" else similarity(
+        target = 1.0 if name == "system_fresh" else stochastic_similarity(
             hmm, pieces["endless/system"], pieces[f"endless/{name}"])
         for method in METHODS:
             low, high, _ = bootstrap_similarity(

@@ -37,9 +37,9 @@ from hmmskill.io.trajectories import (
 from hmmskill.metrics import free_parameters, parameter_budget
 from hmmskill.similarity import (
     bootstrap_similarity,
-    similarity,
     similarity_matrix,
     split_subsequences,
+    stochastic_similarity,
     symmetric_similarity,
 )
 
@@ -387,7 +387,7 @@ def _sigmas(study, ctx, hmm, flat, files, notes, counts, sets, content) -> dict[
             hmm, flat[SOURCE], seqs, n_boot=study.n_boot, confidence=study.confidence,
             random_state=ctx.seed_for(f"boot/{content[name]}"),
             source_groups=files[SOURCE], other_groups=files[name])
-        sigma = similarity(hmm, flat[SOURCE], seqs)
+        sigma = stochastic_similarity(hmm, flat[SOURCE], seqs)
         sigmas[name] = (sigma, low, high)
         pct = f"{100 * study.confidence:g}%"
         note = (f"{pct} bootstrap CI [{low:.3f}, {high:.3f}] (whole trajectories "
@@ -414,7 +414,7 @@ def _heldout(study, ctx, n_symbols, source_pieces) -> None:
     note = budget_note(half, sum(map(len, train)), "HMM of half the source",
                        study.symbols_per_parameter)
     study.hmm.fit(half, train, what="of half the source")
-    ctx.results.add("sigma/source_heldout", similarity(half, train, test),
+    ctx.results.add("sigma/source_heldout", stochastic_similarity(half, train, test),
                     note="; ".join(filter(None, [
                         "HMM trained on the 1st, 3rd, ... source files, the others "
                         "compared: the noise floor of sigma for this source", note])))

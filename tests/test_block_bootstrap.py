@@ -7,7 +7,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from hmmskill.hmm import DiscreteHMM
-from hmmskill.similarity import bootstrap_log_per_symbol, bootstrap_similarity, similarity
+from hmmskill.similarity import (
+    bootstrap_log_per_symbol,
+    bootstrap_similarity,
+    stochastic_similarity,
+)
 
 
 @pytest.fixture(scope="module")
@@ -66,7 +70,7 @@ def test_whole_set_block_gives_a_zero_width_interval_at_sigma(model_and_pieces):
     hmm, source, other = model_and_pieces
     low, high, _ = bootstrap_similarity(hmm, source, other, n_boot=50, block=len(source))
     assert low == pytest.approx(high, rel=1e-12)
-    assert low == pytest.approx(similarity(hmm, source, other), rel=1e-12)
+    assert low == pytest.approx(stochastic_similarity(hmm, source, other), rel=1e-12)
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])

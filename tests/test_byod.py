@@ -33,7 +33,7 @@ from hmmskill.hmm import DiscreteHMM
 from hmmskill.io.recording import read_row_counts
 from hmmskill.io.trajectories import TrajectoryError, load_trajectory, save_trajectory
 from hmmskill.metrics import free_parameters, parameter_budget, roc_auc
-from hmmskill.similarity import similarity, split_subsequences
+from hmmskill.similarity import split_subsequences, stochastic_similarity
 from studies.app import RunContext, resolve, run_study
 from studies.config import register
 
@@ -192,7 +192,7 @@ def heldout_by_hand(demos: Path) -> float:
     test = [p for ps in pieces[1::2] for p in ps]
     half = study.hmm.fit(study.hmm.build(encoder.n_symbols_, ctx.seed_for("hmm/heldout")),
                          train)
-    return similarity(half, train, test)
+    return stochastic_similarity(half, train, test)
 
 
 def test_rank_puts_the_sluggish_operations_at_the_bottom(tmp_path):

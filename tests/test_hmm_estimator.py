@@ -9,8 +9,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import hmmskill
-from hmmskill import DiscreteHMM, SymbolEncoder, similarity, symmetric_similarity
+from hmmskill import (
+    DiscreteHMM,
+    SymbolEncoder,
+    stochastic_similarity,
+    symmetric_similarity,
+)
 from hmmskill.metrics import free_parameters
 from hmmskill.topology import random_stochastic
 
@@ -272,13 +276,31 @@ def test_the_readmes_grid_search_runs():
     assert np.isfinite(search.cv_results_["mean_test_score"]).all()
 
 
-def test_top_level_exports():
-    assert hmmskill.__all__ == ["DiscreteHMM", "SymbolEncoder", "similarity",
-                                "symmetric_similarity"]
-    from hmmskill.similarity import similarity as sim
-    from hmmskill.similarity import symmetric_similarity as sym
+def test_top_level_exports_and_no_name_shadows_a_submodule():
+    """Every public submodule is reachable by its dotted name as the module (no function
+    of the same name replaces it on its package), and is usable: the similarity module's
+    own functions after ``import hmmskill.similarity``."""
+    import importlib
+    import pkgutil
+    import sys
 
-    assert similarity is sim and symmetric_similarity is sym
+    import hmmskill.similarity
+
+    assert hmmskill.__all__ == ["DiscreteHMM", "SymbolEncoder", "stochastic_similarity",
+                                "symmetric_similarity"]
+    assert stochastic_similarity is hmmskill.similarity.stochastic_similarity
+    assert symmetric_similarity is hmmskill.similarity.symmetric_similarity
+    seqs = data()
+    model = DiscreteHMM(3, 6, random_state=0).fit(seqs)
+    assert hmmskill.similarity.normalized_probability(model, seqs) > 0
+    public = [m.name for m in pkgutil.walk_packages(hmmskill.__path__, "hmmskill.")
+              if not any(part.startswith("_") for part in m.name.split("."))]
+    assert {"hmmskill.similarity", "hmmskill.encoding", "hmmskill.hmm",
+            "hmmskill.worlds.driving"} <= set(public)
+    for name in public:
+        module = importlib.import_module(name)
+        parent, _, child = name.rpartition(".")
+        assert getattr(sys.modules[parent], child) is module, name
 
 
 # ---------------------------------------------------------------- hmmlearn's conventions

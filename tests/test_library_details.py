@@ -10,7 +10,12 @@ import numpy as np
 import pytest
 from scipy.cluster.vq import vq
 
-from hmmskill import DiscreteHMM, SymbolEncoder, similarity, symmetric_similarity
+from hmmskill import (
+    DiscreteHMM,
+    SymbolEncoder,
+    stochastic_similarity,
+    symmetric_similarity,
+)
 from hmmskill.metrics import iterations_to_converge, roc_auc
 from hmmskill.similarity import (
     bootstrap_similarity,
@@ -143,7 +148,7 @@ def test_similarity_functions_equal_their_equations():
         return 10 ** (sum(hmm.score(s) for s in seqs) / np.log(10) / sum(map(len, seqs)))
 
     assert normalized_probability(u, other) == pytest.approx(p(u, other), rel=1e-12)
-    assert similarity(u, source, other) == pytest.approx(p(u, other) / p(u, source), rel=1e-12)
+    assert stochastic_similarity(u, source, other) == pytest.approx(p(u, other) / p(u, source), rel=1e-12)
     expected = np.sqrt(p(u, other) * p(v, source) / (p(u, source) * p(v, other)))
     assert symmetric_similarity(u, v, source, other) == pytest.approx(expected, rel=1e-12)
     assert expected < 0.99  # far enough from 1 to tell a wrong exponent
@@ -151,13 +156,13 @@ def test_similarity_functions_equal_their_equations():
     assert list(table.index) == ["u", "v", "w"] and list(table.columns) == ["u", "v"]
     assert table.index.name == "compared" and table.columns.name == "hmm"
     assert table.dtypes.tolist() == [np.float64, np.float64]
-    assert table.loc["w", "v"] == pytest.approx(similarity(v, other, source[:2]), rel=1e-12)
+    assert table.loc["w", "v"] == pytest.approx(stochastic_similarity(v, other, source[:2]), rel=1e-12)
 
 
 def test_every_empty_set_is_named():
     u, source, _ = model_and_sets()
     with pytest.raises(ValueError, match="^source_sequences is empty"):
-        similarity(u, [], source)
+        stochastic_similarity(u, [], source)
     with pytest.raises(ValueError, match="^sequences is empty"):
         normalized_probability(u, [])
     with pytest.raises(ValueError, match="^sequences_u is empty"):

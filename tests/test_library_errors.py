@@ -8,7 +8,12 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hmmskill import DiscreteHMM, SymbolEncoder, similarity, symmetric_similarity
+from hmmskill import (
+    DiscreteHMM,
+    SymbolEncoder,
+    stochastic_similarity,
+    symmetric_similarity,
+)
 from hmmskill.similarity import bootstrap_similarity, similarity_matrix
 from hmmskill.spectra import Normalizer
 
@@ -182,7 +187,7 @@ def test_bootstrap_needs_replicates():
 def test_empty_sets_are_named():
     model, seqs = fitted()
     with pytest.raises(ValueError, match="other_sequences is empty"):
-        similarity(model, seqs, [])
+        stochastic_similarity(model, seqs, [])
     with pytest.raises(ValueError, match="source_sequences is empty"):
         bootstrap_similarity(model, [], seqs)
     with pytest.raises(ValueError, match="sequences_v is empty"):

@@ -6,7 +6,12 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hmmskill import DiscreteHMM, SymbolEncoder, similarity, symmetric_similarity
+from hmmskill import (
+    DiscreteHMM,
+    SymbolEncoder,
+    stochastic_similarity,
+    symmetric_similarity,
+)
 from hmmskill.metrics import free_parameters, iterations_to_converge, roc_auc
 from hmmskill.similarity import similarity_matrix, split_subsequences
 from hmmskill.spectra import Normalizer, n_windows, short_time_spectra
@@ -109,7 +114,7 @@ def test_similarity_identities(case, case_v):
     v, seqs_v = model_and_data(case_v)
     if v.alphabet_sizes != u.alphabet_sizes:
         v, seqs_v = u, [np.flip(s) for s in seqs_u]
-    assert similarity(u, seqs_u, seqs_u) == pytest.approx(1.0, rel=1e-12)
+    assert stochastic_similarity(u, seqs_u, seqs_u) == pytest.approx(1.0, rel=1e-12)
     finite = np.isfinite(u.score_many(seqs_v)).all() and np.isfinite(v.score_many(seqs_u)).all()
     if not finite:
         return
@@ -118,8 +123,8 @@ def test_similarity_identities(case, case_v):
     assert symmetric_similarity(u, u, seqs_u, seqs_u) == pytest.approx(1.0, rel=1e-12)
     table = similarity_matrix({"u": u, "v": v}, {"u": seqs_u, "v": seqs_v})
     assert table.loc["u", "u"] == pytest.approx(1.0) and table.loc["v", "v"] == pytest.approx(1.0)
-    assert table.loc["v", "u"] == pytest.approx(similarity(u, seqs_u, seqs_v), rel=1e-12)
-    assert table.loc["u", "v"] == pytest.approx(similarity(v, seqs_v, seqs_u), rel=1e-12)
+    assert table.loc["v", "u"] == pytest.approx(stochastic_similarity(u, seqs_u, seqs_v), rel=1e-12)
+    assert table.loc["u", "v"] == pytest.approx(stochastic_similarity(v, seqs_v, seqs_u), rel=1e-12)
 
 
 @settings(max_examples=50, deadline=None)

@@ -7,9 +7,9 @@ from hmmskill.hmm import DiscreteHMM
 from hmmskill.similarity import (
     bootstrap_similarity,
     normalized_probability,
-    similarity,
     similarity_matrix,
     split_subsequences,
+    stochastic_similarity,
     symmetric_similarity,
 )
 
@@ -43,10 +43,10 @@ def test_normalized_probability_is_eq6():
 
 def test_sigma_is_one_for_the_source_and_lower_for_another_process(two_processes):
     truth_u, fit_u, _, seqs_u, seqs_v = two_processes
-    assert similarity(fit_u, seqs_u, seqs_u) == pytest.approx(1.0)
+    assert stochastic_similarity(fit_u, seqs_u, seqs_u) == pytest.approx(1.0)
     more_u = [truth_u.sample(150, random_state=500 + i)[0] for i in range(12)]
-    same = similarity(fit_u, seqs_u, more_u)
-    other = similarity(fit_u, seqs_u, seqs_v)
+    same = stochastic_similarity(fit_u, seqs_u, more_u)
+    other = stochastic_similarity(fit_u, seqs_u, seqs_v)
     assert 0.8 < same < 1.2
     assert other < 0.8 * same
 
@@ -67,14 +67,14 @@ def test_similarity_matrix_has_unit_diagonal_and_named_axes(two_processes):
     assert list(table.index) == ["u", "v", "w"] and list(table.columns) == ["u", "v"]
     assert table.loc["u", "u"] == pytest.approx(1.0)
     assert table.loc["v", "v"] == pytest.approx(1.0)
-    assert table.loc["v", "u"] == pytest.approx(similarity(fit_u, seqs_u, seqs_v))
+    assert table.loc["v", "u"] == pytest.approx(stochastic_similarity(fit_u, seqs_u, seqs_v))
     with pytest.raises(ValueError, match=r"no source sequences for HMM\(s\) \['x'\]"):
         similarity_matrix({"x": fit_u}, {"u": seqs_u})
 
 
 def test_bootstrap_interval_brackets_the_estimate(two_processes):
     _, fit_u, _, seqs_u, seqs_v = two_processes
-    sigma = similarity(fit_u, seqs_u, seqs_v)
+    sigma = stochastic_similarity(fit_u, seqs_u, seqs_v)
     low, high, reps = bootstrap_similarity(fit_u, seqs_u, seqs_v, n_boot=400,
                                            random_state=0)
     assert low < sigma < high and reps.shape == (400,)

@@ -313,7 +313,11 @@ def test_a_users_mistake_is_one_line_without_a_traceback(tmp_path):
 def test_toy_sigmas_match_the_library_by_hand(smoke_sweep):
     """The toy study's sigma and symmetric sigma of model2, recomputed from the world,
     the encoder, the HMM and Eq. 7 directly, and the orderings the paper argues for."""
-    from hmmskill.similarity import similarity, split_subsequences, symmetric_similarity
+    from hmmskill.similarity import (
+        split_subsequences,
+        stochastic_similarity,
+        symmetric_similarity,
+    )
     from studies.app import RunContext
 
     study, _ = resolve(composed("study=toy", "scale=smoke"))
@@ -335,7 +339,7 @@ def test_toy_sigmas_match_the_library_by_hand(smoke_sweep):
     rows = pd.read_csv(smoke_sweep / "0_toy_scale=smoke" / "results.csv").set_index(
         "quantity")["reproduced"].astype(float)
     assert rows["sigma/model2"] == pytest.approx(
-        similarity(hmm, pieces["system"], pieces["model2"]), rel=1e-9)
+        stochastic_similarity(hmm, pieces["system"], pieces["model2"]), rel=1e-9)
     assert rows["symmetric/model2"] == pytest.approx(
         symmetric_similarity(hmm, own, pieces["system"], pieces["model2"]), rel=1e-9)
     # model1 diverges: far below the others, one-sided and symmetric

@@ -211,7 +211,7 @@ def test_run_and_sweep_folders_end_in_a_unique_suffix():
     assert first.hydra.run.dir != second.hydra.run.dir
     assert first.hydra.sweep.dir != second.hydra.sweep.dir
     subdir = OmegaConf.to_container(first.hydra.sweep, resolve=False)["subdir"]
-    assert "${hydra.job.override_dirname}" in subdir
+    assert "${job_folder:${hydra.job.num},${study.name},${hydra.overrides.task}}" == subdir
 
 
 def test_job_folder_names_are_safe_and_bounded():
@@ -221,6 +221,28 @@ def test_job_folder_names_are_safe_and_bounded():
     long_b = runfolder.safe_name(0, "rank", "x=" + "a" * 299 + "b")
     assert len(long_a) == runfolder.MAX_NAME and long_a != long_b
     assert runfolder.safe_name(0, "toy", "") == "0_toy"
+
+
+def test_job_folders_keep_the_swept_keys_readable():
+    """A validate sweep over the window with long data globs: the two jobs' folders name
+    the window they ran, the keys short and in order, the paths by their last part, and
+    stay apart by the hash even where the short forms agree."""
+    fixed = ["++study.data.compare.imitation=/home/me/recordings/imitation/*.csv",
+             "study.data.source=/home/me/recordings/source/*.csv", "scale=smoke",
+             "study=validate", "cache_dir=/tmp/c"]
+    a = runfolder.job_folder(0, "validate", [*fixed, "study.window=16"])
+    b = runfolder.job_folder(1, "validate", [*fixed, "study.window=64"])
+    assert a.startswith("0_validate_data.compare.imitation=-.csv,data.source=-.csv,"
+                        "scale=smoke,window=16~")
+    assert b.startswith("1_validate_data.compare.imitation=-.csv,data.source=-.csv,"
+                        "scale=smoke,window=64~")
+    assert "cache_dir" not in a and "study=" not in a and len(a) <= runfolder.MAX_NAME
+    other = [o.replace("/home/me", "/data") for o in fixed]
+    assert runfolder.job_folder(0, "validate", [*other, "study.window=16"]) != a
+    # nothing shortened: no hash, the folder is the overrides as given
+    assert runfolder.job_folder(2, "toy", ["seed=2", "scale=smoke"]) == "2_toy_scale=smoke,seed=2"
+    assert runfolder.job_folder(0, "toy", []) == "0_toy"
+    assert runfolder.short_override("~study.data.compare.policy") == ("data.compare.policy", "")
 
 
 def test_two_runs_started_at_once_keep_to_their_own_folders(sweep, tmp_path):
