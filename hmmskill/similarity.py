@@ -182,6 +182,44 @@ def bootstrap_similarity(
     return float(low), float(high), replicates
 
 
+def bootstrap_symmetric_similarity(
+    hmm_u: DiscreteHMM,
+    hmm_v: DiscreteHMM,
+    sequences_u: Sequence[np.ndarray],
+    sequences_v: Sequence[np.ndarray],
+    n_boot: int = 1000,
+    confidence: float = 0.95,
+    random_state=None,
+    block: int | None = None,
+    groups_u: np.ndarray | None = None,
+    groups_v: np.ndarray | None = None,
+) -> tuple[float, float, np.ndarray]:
+    """Percentile bootstrap interval of ``symmetric_similarity``, resampled as
+    ``bootstrap_similarity`` resamples (blocks of pieces, or whole recordings where
+    ``groups_u`` / ``groups_v`` label them), both HMMs fixed. A replicate draws each set
+    once and scores that same draw under both HMMs, so its four terms stay paired.
+    Returns ``(low, high, replicates)``."""
+    if not 0 < confidence < 1:
+        raise ValueError(f"confidence must be in (0, 1), got {confidence!r}")
+    seed_u, seed_v = np.random.SeedSequence(
+        np.random.default_rng(random_state).integers(2**63)).spawn(2)
+
+    def replicate_logs(hmm, seqs, seed, groups, name):
+        return bootstrap_log_per_symbol(hmm.score_many(seqs, name=name),
+                                        [len(s) for s in seqs], n_boot, block, groups,
+                                        np.random.default_rng(seed),
+                                        f"{name.removesuffix('sequences')}groups")
+
+    log = (replicate_logs(hmm_u, sequences_v, seed_v, groups_v, "sequences_v")
+           + replicate_logs(hmm_v, sequences_u, seed_u, groups_u, "sequences_u")
+           - replicate_logs(hmm_u, sequences_u, seed_u, groups_u, "sequences_u")
+           - replicate_logs(hmm_v, sequences_v, seed_v, groups_v, "sequences_v"))
+    replicates = np.exp(0.5 * log)
+    alpha = (1 - confidence) / 2
+    low, high = np.quantile(replicates, [alpha, 1 - alpha])
+    return float(low), float(high), replicates
+
+
 def split_subsequences(
     symbols: np.ndarray, length: int, min_length: int | None = None
 ) -> list[np.ndarray]:

@@ -165,7 +165,8 @@ def _run(cfg: DictConfig, output_dir: Path) -> None:
                    recording_id=f"{study.name}-{scale.name}-seed{cfg.seed}",
                    blueprint=module.blueprint()) as recording:
         ctx = RunContext(output_dir, cfg.seed, scale.name,
-                         ArrayCache(cfg.cache_dir, enabled=cfg.use_cache), recording)
+                         ArrayCache(cfg.cache_dir, enabled=cfg.use_cache), recording,
+                         results=ResultTable(getattr(module, "VALUE_COLUMN", "reproduced")))
         module.run(study, ctx)
     ctx.results.write(output_dir / "results.csv")
     log.info("study %s done in %.1f s: %d results in %s", study.name,

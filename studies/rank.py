@@ -83,6 +83,7 @@ class RankStudy:
 
 
 SCHEMA = RankStudy
+VALUE_COLUMN = "value"  # a user's own data: nothing is reproduced
 
 
 def blueprint() -> rrb.Blueprint:
@@ -144,8 +145,9 @@ def load_labels(path: str, trajectories: list[Trajectory], good: list[str]) -> p
 
 
 def run(study: RankStudy, ctx: RunContext) -> None:
-    operations = load_sets(study.data, {SOURCE: study.data.source},
-                           study.encoder.window)[SOURCE]
+    sets, study.encoder.window = load_sets(study.data, {SOURCE: study.data.source},
+                                           study.encoder.window)
+    operations = sets[SOURCE]
     check_source(study.encoder, operations, "study.data.source")
     labels = None if study.data.labels is None else load_labels(
         study.data.labels, operations, study.data.good)
@@ -196,8 +198,8 @@ def run(study: RankStudy, ctx: RunContext) -> None:
         plot_labels = known.label.fillna("(unlabelled)").to_numpy()
     write_table(ctx, table.sort_values("rank"), "ranking.csv")
     unit = "log P(O|lambda)" + (" / T" if study.rank_by == "per_symbol" else "")
-    ctx.save_figure(ranking_plot(key, f"Figure 8: every operation's score ({study.rank_by})",
-                                 unit, plot_labels), "fig8_ranking.png")
+    ctx.save_figure(ranking_plot(key, f"every operation's score ({study.rank_by})",
+                                 unit, plot_labels), "ranking.png")
     ends = dict.fromkeys([*order[:study.record_each_end],
                           *order[::-1][:study.record_each_end]])
     for i in ends:
@@ -219,7 +221,7 @@ def _training(ctx: RunContext, hmm, curve: np.ndarray, names: list[str], order) 
                     note="total training log-likelihood under the initial parameters")
     ctx.results.add("training/loglik_last", float(curve[-1].sum()),
                     note=f"after {len(curve)} iterations")
-    ctx.results.add("training/iterations_to_99pct", reached, paper="about 6 (Figure 7)",
+    ctx.results.add("training/iterations_to_99pct", reached,
                     note="iterations until the summed score gained 99% of its final gain")
     fig, ax = plt.subplots(figsize=(6, 3.6))
     ax.plot(iterations, curve, color="0.8", lw=0.6)
@@ -227,9 +229,9 @@ def _training(ctx: RunContext, hmm, curve: np.ndarray, names: list[str], order) 
         ax.plot(iterations, curve[:, i], "o-", ms=3, label=f"{word}: {names[i]}")
     ax.set_xlabel("Baum-Welch iteration")
     ax.set_ylabel("log P(O|lambda)")
-    ax.set_title("Figure 7: each operation's score during training")
+    ax.set_title("each operation's score during training")
     ax.legend(fontsize=8)
-    ctx.save_figure(fig, "fig7_training.png")
+    ctx.save_figure(fig, "training_scores.png")
 
 
 def _auc(ctx, labels: pd.DataFrame, names, total, per_symbol, study) -> None:
@@ -241,6 +243,5 @@ def _auc(ctx, labels: pd.DataFrame, names, total, per_symbol, study) -> None:
     for what, score in (("total", total), ("per_symbol", per_symbol)):
         ranked = " (the ranking's measure)" if what == study.rank_by else ""
         ctx.results.add(f"auc/{what}", roc_auc(score[labelled], good[labelled]),
-                        paper="smooth on top, sluggish at the bottom (section 5)",
                         note=f"{good[labelled].sum()} good vs {(~good[labelled]).sum()} "
                              f"others, labels {study.data.good} as good{ranked}")

@@ -18,6 +18,7 @@ from omegaconf import DictConfig
 
 from hmmskill.io.atomic import write_text
 from hmmskill.io.figures import save_figure
+from hmmskill.io.results import value_column
 
 from .runfolder import safe_name
 from .summary import (
@@ -147,9 +148,12 @@ def _section(run: Run, base: Path) -> list[str]:
     if not run.complete:
         return lines + ["**Incomplete: no results.csv** (the job failed or was interrupted; "
                         f"see `{rel}/study.log`).", ""]
-    lines += ["| quantity | paper | reproduced | note |", "|---|---|---|---|"]
-    for row in run.results.itertuples(index=False):
-        lines.append(_row((row.quantity, row.paper, _number(row.reproduced), row.note)))
+    table = run.results
+    column = value_column(table)
+    lines += [f"| quantity | paper | {column} | note |", "|---|---|---|---|"]
+    for row in table.itertuples(index=False):
+        lines.append(_row((row.quantity, row.paper, _number(getattr(row, column)),
+                           row.note)))
     lines.append("")
     for fig in sorted((run.folder / "figures").glob("*.png")):
         lines += [f"![{fig.stem}]({fig.relative_to(base).as_posix()})", ""]

@@ -25,6 +25,7 @@ from omegaconf import OmegaConf
 from scipy import stats
 
 from hmmskill.io.atomic import atomic_path
+from hmmskill.io.results import value_column
 
 COLUMNS = ("study", "group", "quantity", "paper", "n", "mean", "std", "median", "min",
            "max", "holds", "t95_low", "t95_high")
@@ -121,14 +122,15 @@ def values(runs: list[Run]) -> pd.DataFrame:
     """Long table of every complete run's numeric results.
 
     Columns: study, group, run (folder name), seed, quantity, paper, value; rows whose
-    ``reproduced`` is not a finite number, or names a trajectory (``NAMES``), are left out.
+    value (``reproduced``, or ``value`` for own data) is not a finite number, or names a
+    trajectory (``NAMES``), are left out.
     """
     frames = []
     for run in runs:
         if not run.complete:
             continue
         table = run.results
-        value = pd.to_numeric(table["reproduced"], errors="coerce")
+        value = pd.to_numeric(table[value_column(table)], errors="coerce")
         keep = np.isfinite(value.to_numpy(dtype=float)) & ~table["quantity"].isin(NAMES)
         frames.append(pd.DataFrame({
             "study": run.study, "group": run.group, "run": run.folder.name,

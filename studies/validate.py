@@ -37,6 +37,7 @@ from hmmskill.io.trajectories import (
 from hmmskill.metrics import free_parameters, parameter_budget
 from hmmskill.similarity import (
     bootstrap_similarity,
+    bootstrap_symmetric_similarity,
     similarity_matrix,
     split_subsequences,
     stochastic_similarity,
@@ -86,6 +87,8 @@ class DataConfig:
     skip (with a warning) rather than reject trajectories shorter than one window.
     ``outlier_ratio``: a sample further than this many robust spreads from its column's
     median is an error naming file, row and column (null: accept every sample).
+    ``window_seconds``: the encoder's window in the time column's units (seconds,
+    usually), in place of ``study.encoder.window`` in samples.
     """
 
     source: Any = "examples/demos"
@@ -95,6 +98,7 @@ class DataConfig:
     rate_tolerance: float = 1e-3
     skip_short: bool = False
     outlier_ratio: Optional[float] = OUTLIER_RATIO
+    window_seconds: Optional[float] = None
 
     def __post_init__(self):
         _require_spec("study.data.source", self.source)
@@ -106,6 +110,13 @@ class DataConfig:
             value = getattr(self, key)
             require(value is None or (len(value) > 0 and len(set(value)) == len(value)),
                     f"study.data.{key}", value, "null or a list of distinct column names")
+        require(self.window_seconds is None or self.window_seconds > 0,
+                "study.data.window_seconds", self.window_seconds, "> 0, or null (use "
+                "study.encoder.window, in samples)")
+        require(self.window_seconds is None or self.time_column is not None,
+                "study.data.window_seconds", self.window_seconds,
+                "given with a time column (study.data.time_column) that fixes the sample "
+                "rate; without one, give study.encoder.window in samples")
         require(self.columns is None or self.time_column not in self.columns,
                 "study.data.columns", self.columns,
                 f"without the time column {self.time_column!r}")
@@ -159,6 +170,7 @@ class ValidateStudy:
 
 
 SCHEMA = ValidateStudy
+VALUE_COLUMN = "value"  # a user's own data: nothing is reproduced
 
 
 def blueprint() -> rrb.Blueprint:
@@ -174,11 +186,13 @@ def blueprint() -> rrb.Blueprint:
 
 
 def load_sets(data: DataConfig, specs: dict[str, Any], window: int
-              ) -> dict[str, list[Trajectory]]:
-    """Read and check every named set (``specs``: name -> spec) before any fitting.
+              ) -> tuple[dict[str, list[Trajectory]], int]:
+    """Read and check every named set (``specs``: name -> spec) before any fitting;
+    returns the sets and the window in samples (``window``, or ``data.window_seconds``
+    at the first set's sample rate).
 
     The first set fixes the columns (the others must have them, by name) and the sample
-    rate. Trajectories shorter than ``window`` are an error, or skipped with
+    rate. Trajectories shorter than the window are an error, or skipped with
     ``study.data.skip_short``; a set left with no window at all is an error.
     """
     sets: dict[str, list[Trajectory]] = {}
@@ -194,10 +208,27 @@ def load_sets(data: DataConfig, specs: dict[str, Any], window: int
             _check_range(trajectories, sets[SOURCE])
         else:
             columns = list(trajectories[0].columns)
+            window = _window(data, trajectories[0], window)
         sets[name] = _long_enough(trajectories, key, window, data.skip_short)
         log.info("%s: %d trajectories, %d samples, columns %s", key, len(sets[name]),
                  sum(len(t) for t in sets[name]), ", ".join(columns))
-    return sets
+    return sets, window
+
+
+def _window(data: DataConfig, first: Trajectory, window: int) -> int:
+    """The window in samples: ``data.window_seconds`` at the source's sample rate, or
+    ``window`` as given; logged in both units."""
+    rate = first.sample_rate
+    if data.window_seconds is not None:
+        window = int(round(data.window_seconds * rate))
+        if window < 2:
+            raise TrajectoryError(
+                f"study.data.window_seconds={data.window_seconds:g} is {window} sample(s) "
+                f"at the source's rate of {rate:.6g} per time unit ({first.path}); a "
+                "window needs at least 2")
+    if rate is not None:
+        log.info("window: %d samples = %.4g time units", window, window / rate)
+    return window
 
 
 def check_unique_names(trajectories: list[Trajectory], key: str) -> None:
@@ -299,8 +330,8 @@ def write_table(ctx: RunContext, frame: pd.DataFrame, name: str) -> None:
 
 
 def run(study: ValidateStudy, ctx: RunContext) -> None:
-    sets = load_sets(study.data, {SOURCE: study.data.source, **study.data.compare},
-                     study.encoder.window)
+    sets, study.encoder.window = load_sets(
+        study.data, {SOURCE: study.data.source, **study.data.compare}, study.encoder.window)
     check_source(study.encoder, sets[SOURCE], "study.data.source")
     encoder = study.encoder.build(random_state=ctx.seed_for("encoder"))
     encoder.fit([t.data for t in sets[SOURCE]])
@@ -332,7 +363,7 @@ def run(study: ValidateStudy, ctx: RunContext) -> None:
     files = {name: np.repeat(np.arange(len(ps)), [len(p) for p in ps])
              for name, ps in pieces.items()}
     sigmas = _sigmas(study, ctx, hmm, flat, files, notes, counts, sets, content)
-    hmms = {SOURCE: hmm}
+    hmms, symmetric = {SOURCE: hmm}, {}
     for name in study.data.compare:
         if notes[name]:
             log.warning("symmetric sigma of %r not computed: too few symbols for its own "
@@ -340,16 +371,20 @@ def run(study: ValidateStudy, ctx: RunContext) -> None:
             continue
         own = study.hmm.build(encoder.n_symbols_, ctx.seed_for(f"hmm/{content[name]}"))
         hmms[name] = study.hmm.fit(own, flat[name], what=f"of {name}")
-        ctx.results.add(f"symmetric/{name}",
-                        symmetric_similarity(hmm, own, flat[SOURCE], flat[name]),
-                        note="sqrt(P_VU P_UV / (P_UU P_VV)) with an HMM trained on each "
-                             "side (the authors' later journal form)")
-    if study.heldout:
-        _heldout(study, ctx, encoder.n_symbols_, pieces[SOURCE])
+        symmetric[name] = _symmetric(study, ctx, (hmm, own), (flat[SOURCE], flat[name]),
+                                     (files[SOURCE], files[name]), name,
+                                     f"boot/symmetric/{content[name]}")
+    floor = _heldout(study, ctx, encoder.n_symbols_, pieces[SOURCE]) if study.heldout else {}
+    verdicts = {name: verdict(sigmas[name], symmetric.get(name), floor)
+                for name in study.data.compare}
+    for name, sentence in verdicts.items():
+        ctx.results.add(f"verdict/{name}", sentence, note=VERDICT_RULE)
+        log.info("%s: %s", name, sentence)
     table = similarity_matrix(hmms, flat)
     ctx.save_figure(similarity_heatmap(table, "sigma: rows compared, columns the HMM's "
                                               "training set"), "sigma_heatmap.png")
-    ctx.save_figure(_sigma_bars(sigmas, study.confidence), "sigma_bars.png")
+    ctx.save_figure(_sigma_bars(sigmas, symmetric, floor, verdicts, study.confidence),
+                    "sigma_bars.png")
     _per_trajectory(study, ctx, hmm, sets, pieces, flat, encoder.effective_hop)
 
 
@@ -392,9 +427,8 @@ def _sigmas(study, ctx, hmm, flat, files, notes, counts, sets, content) -> dict[
         pct = f"{100 * study.confidence:g}%"
         note = (f"{pct} bootstrap CI [{low:.3f}, {high:.3f}] (whole trajectories "
                 f"resampled); {len(sets[name])} trajectories, {counts[name]} symbols")
-        ctx.results.add(f"sigma/{name}", sigma,
-                        paper="1 (by definition)" if name == SOURCE else None,
-                        note="; ".join(filter(None, [note, notes[name]])))
+        ctx.results.add(f"sigma/{name}", sigma, note="; ".join(filter(None, [
+            "1 by definition (in-sample)" if name == SOURCE else "", note, notes[name]])))
         ctx.results.add(f"sigma/{name}/ci_low", low, note=f"{pct} bootstrap")
         ctx.results.add(f"sigma/{name}/ci_high", high, note=f"{pct} bootstrap")
         ctx.results.add(f"symbols/{name}", counts[name])
@@ -402,33 +436,131 @@ def _sigmas(study, ctx, hmm, flat, files, notes, counts, sets, content) -> dict[
     return sigmas
 
 
-def _heldout(study, ctx, n_symbols, source_pieces) -> None:
-    """Sigma of half the source files under an HMM trained on the other half: what a
-    comparison exactly as alike as the source's own trajectories would score."""
+def _symmetric(study, ctx, hmms, flats, groups, name: str, stream: str) -> tuple:
+    """The symmetric form of ``name`` against the source, with its bootstrap interval
+    (whole trajectories resampled, both HMMs fixed): results rows, and (value, low,
+    high)."""
+    value = symmetric_similarity(*hmms, *flats)
+    low, high, _ = bootstrap_symmetric_similarity(
+        *hmms, *flats, n_boot=study.n_boot, confidence=study.confidence,
+        random_state=ctx.seed_for(stream), groups_u=groups[0], groups_v=groups[1])
+    pct = f"{100 * study.confidence:g}% bootstrap"
+    ctx.results.add(f"symmetric/{name}", value,
+                    note="sqrt(P_VU P_UV / (P_UU P_VV)) with an HMM trained on each side "
+                         f"(the authors' later journal form); {pct} CI [{low:.3f}, "
+                         f"{high:.3f}]")
+    ctx.results.add(f"symmetric/{name}/ci_low", low, note=pct)
+    ctx.results.add(f"symmetric/{name}/ci_high", high, note=pct)
+    return value, low, high
+
+
+def _heldout(study, ctx, n_symbols, source_pieces) -> dict[str, tuple]:
+    """Both forms of sigma of half the source files against the other half, with their
+    intervals: what a comparison exactly as alike as the source's own trajectories
+    scores (the noise floor). Returns {"sigma": (value, low, high), "symmetric": ...},
+    empty if the source has one trajectory."""
     if len(source_pieces) < 2:
         log.warning("sigma/source_heldout not computed: the source has one trajectory")
-        return
-    train = [p for ps in source_pieces[0::2] for p in ps]
-    test = [p for ps in source_pieces[1::2] for p in ps]
+        return {}
+    halves = [source_pieces[0::2], source_pieces[1::2]]
+    train, test = ([p for ps in half for p in ps] for half in halves)
+    train_files, test_files = (np.repeat(np.arange(len(half)), [len(ps) for ps in half])
+                               for half in halves)
     half = study.hmm.build(n_symbols, ctx.seed_for("hmm/heldout"))
     note = budget_note(half, sum(map(len, train)), "HMM of half the source",
                        study.symbols_per_parameter)
     study.hmm.fit(half, train, what="of half the source")
-    ctx.results.add("sigma/source_heldout", stochastic_similarity(half, train, test),
+    sigma = stochastic_similarity(half, train, test)
+    low, high, _ = bootstrap_similarity(
+        half, train, test, n_boot=study.n_boot, confidence=study.confidence,
+        random_state=ctx.seed_for("boot/heldout"), source_groups=train_files,
+        other_groups=test_files)
+    pct = f"{100 * study.confidence:g}% bootstrap"
+    ctx.results.add("sigma/source_heldout", sigma,
                     note="; ".join(filter(None, [
                         "HMM trained on the 1st, 3rd, ... source files, the others "
-                        "compared: the noise floor of sigma for this source", note])))
+                        "compared: the noise floor of sigma for this source; "
+                        f"{pct} CI [{low:.3f}, {high:.3f}]", note])))
+    ctx.results.add("sigma/source_heldout/ci_low", low, note=pct)
+    ctx.results.add("sigma/source_heldout/ci_high", high, note=pct)
+    floor = {"sigma": (sigma, low, high)}
+    # Trained on half the source, as the one-sided floor's HMM is (a warning, not a
+    # skip, where half is short of the budget: the floor is then, if anything, lower).
+    other = study.hmm.build(n_symbols, ctx.seed_for("hmm/heldout_other"))
+    budget_note(other, sum(map(len, test)), "HMM of the other half of the source",
+                study.symbols_per_parameter)
+    study.hmm.fit(other, test, what="of the other half of the source")
+    floor["symmetric"] = _symmetric(study, ctx, (half, other), (train, test),
+                                    (train_files, test_files), "source_heldout",
+                                    "boot/symmetric/heldout")
+    return floor
 
 
-def _sigma_bars(sigmas: dict[str, tuple], confidence: float):
+#: How ``verdict`` reads a compared set, as the README states it.
+VERDICT_RULE = ("a form reaches the source when its interval's top is at or above the "
+                "bottom of the source's held-out interval; where the two forms disagree, "
+                "trust the symmetric one")
+
+
+def verdict(sigma: tuple, symmetric: tuple | None, floor: dict[str, tuple]) -> str:
+    """One plain sentence on a compared set: ``sigma`` and ``symmetric`` are (value,
+    low, high) of the two forms (``symmetric`` None where the set had too few symbols
+    for an HMM of its own), ``floor`` the source's held-out ones (``_heldout``)."""
+    if "sigma" not in floor:
+        both = "" if symmetric is None else f", symmetric {symmetric[0]:.3f}"
+        return (f"no held-out level to compare with (it needs 2 or more source "
+                f"trajectories and study.heldout): one-sided sigma {sigma[0]:.3f}{both}; "
+                "read them against 1 with care")
+    one = sigma[2] >= floor["sigma"][1]
+    if symmetric is None:
+        return (f"one-sided form only (too few symbols for an HMM of its own): it "
+                f"{'reaches' if one else 'falls below'} the source's held-out level, but "
+                "alone it can call a different style similar")
+    both = symmetric[2] >= floor["symmetric"][1]
+    if one and both:
+        return "indistinguishable from the source: both forms reach its held-out level"
+    if not one and not both:
+        return "differs from the source: both forms fall below its held-out level"
+    if one:
+        return ("the one-sided form says similar but the symmetric form disagrees: trust "
+                "the symmetric (differs from the source)")
+    return ("the symmetric form says similar but the one-sided form disagrees: trust the "
+            "symmetric (indistinguishable from the source)")
+
+
+#: A verdict's first words, as the figure's short label under each set.
+_SHORT_VERDICT = {"indistinguishable": "similar", "differs": "differs",
+                  "the one-sided": "trust symmetric:\ndiffers",
+                  "the symmetric": "trust symmetric:\nsimilar", "one-sided form only":
+                  "one-sided only", "no held-out": "no noise floor"}
+
+
+def _sigma_bars(sigmas: dict[str, tuple], symmetric: dict[str, tuple],
+                floor: dict[str, tuple], verdicts: dict[str, str], confidence: float):
+    """Both forms of sigma per set with their intervals, the source's held-out level of
+    each as a band, and each set's verdict under its name."""
     names = list(sigmas)
-    values = np.array([sigmas[n] for n in names])
-    fig, ax = plt.subplots(figsize=(1.2 * len(names) + 2.5, 3.4))
-    errors = np.abs(values[:, 1:] - values[:, :1]).T
-    ax.bar(names, values[:, 0], yerr=errors, capsize=4, color="tab:blue")
+    fig, ax = plt.subplots(figsize=(1.5 * len(names) + 3.0, 3.8))
+    x = np.arange(len(names))
+    forms = (("one-sided sigma", sigmas, "tab:blue", -0.2),
+             ("symmetric sigma", symmetric, "tab:orange", 0.2))
+    for label, values, colour, shift in forms:
+        shown = [i for i, n in enumerate(names) if n in values]
+        v = np.array([values[names[i]] for i in shown]).reshape(-1, 3)
+        ax.bar(x[shown] + shift, v[:, 0], 0.38, yerr=np.abs(v[:, 1:] - v[:, :1]).T,
+               capsize=3, color=colour, label=label)
+        band = floor.get("sigma" if values is sigmas else "symmetric")
+        if band is not None:
+            ax.axhspan(band[1], band[2], color=colour, alpha=0.15, lw=0,
+                       label=f"source held-out, {label.split()[0]}")
     ax.axhline(1.0, color="k", lw=0.6)
-    ax.set_ylabel(f"sigma (Eq. 7), {100 * confidence:g}% bootstrap CI")
-    ax.set_title("similarity to the source under the source's HMM")
+    short = {n: next((s for k, s in _SHORT_VERDICT.items() if v.startswith(k)), "")
+             for n, v in verdicts.items()}
+    ax.set_xticks(x, [f"{n}\n{short.get(n, '(the source)')}" for n in names], fontsize=8)
+    ax.set_ylabel(f"sigma, {100 * confidence:g}% bootstrap CI")
+    ax.set_title("similarity to the source: both forms, and the source's own level")
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    fig.tight_layout()
     return fig
 
 

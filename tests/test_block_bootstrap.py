@@ -132,3 +132,29 @@ def test_bad_groups_and_scores_are_named(model_and_pieces):
         bootstrap_log_per_symbol([], [])
     with pytest.raises(ValueError, match="^n_boot must be an int >= 1"):
         bootstrap_log_per_symbol(np.zeros(3), np.ones(3), n_boot=0)
+
+
+def test_symmetric_bootstrap_pairs_each_draw_under_both_hmms():
+    """A replicate scores one draw of each set under both HMMs: with the same set and
+    HMM on both sides every replicate is exactly 1 (unpaired draws would scatter), and
+    with whole sets as blocks every replicate is the point value."""
+    from hmmskill.similarity import bootstrap_symmetric_similarity, symmetric_similarity
+
+    rng = np.random.default_rng(0)
+    u = [rng.integers(0, 4, 30) for _ in range(12)]
+    v = [np.minimum(rng.integers(0, 6, 30), 3) for _ in range(9)]
+    hmm_u = DiscreteHMM(3, 4, random_state=0).fit(u, n_iter=5)
+    hmm_v = DiscreteHMM(3, 4, random_state=1).fit(v, n_iter=5)
+    low, high, same = bootstrap_symmetric_similarity(hmm_u, hmm_u, u, u, n_boot=50,
+                                                     random_state=3)
+    np.testing.assert_allclose(same, 1.0, rtol=1e-12)
+    _, _, whole = bootstrap_symmetric_similarity(hmm_u, hmm_v, u, v, n_boot=20, block=30,
+                                                 random_state=3)
+    np.testing.assert_allclose(whole, symmetric_similarity(hmm_u, hmm_v, u, v), rtol=1e-12)
+    groups_u, groups_v = np.repeat(np.arange(4), 3), np.repeat(np.arange(3), 3)
+    a = bootstrap_symmetric_similarity(hmm_u, hmm_v, u, v, n_boot=200, random_state=5,
+                                       groups_u=groups_u, groups_v=groups_v)
+    b = bootstrap_symmetric_similarity(hmm_u, hmm_v, u, v, n_boot=200, random_state=5,
+                                       groups_u=groups_u, groups_v=groups_v)
+    np.testing.assert_array_equal(a[2], b[2])
+    assert a[0] < symmetric_similarity(hmm_u, hmm_v, u, v) < a[1]

@@ -145,7 +145,7 @@ def run_app(*args, cwd):
 
 def results(run_dir: Path) -> pd.Series:
     table = pd.read_csv(run_dir / "results.csv")
-    return table.set_index("quantity")["reproduced"]
+    return table.set_index("quantity")["value"]
 
 
 def test_validate_readme_command_sigma_near_one_for_the_same_hmm(styles):
@@ -165,6 +165,19 @@ def test_validate_readme_command_sigma_near_one_for_the_same_hmm(styles):
     assert float(r["symmetric/other"]) < 0.5 * float(r["symmetric/policy"])
     assert float(r["sigma/source_heldout"]) == pytest.approx(
         heldout_by_hand(styles / "demos"), rel=1e-9)
+    for form in ("sigma", "symmetric"):  # every number with its interval, the floor too
+        for name in ("policy", "other", "source_heldout"):
+            assert float(r[f"{form}/{name}/ci_low"]) <= float(r[f"{form}/{name}"]) <= float(
+                r[f"{form}/{name}/ci_high"]), (form, name)
+    assert r["verdict/policy"].startswith("indistinguishable from the source")
+    # smoke data: half the source trains a weak HMM, so the one-sided floor is low
+    # (0.52-0.93) and "other" (0.38-0.53) reaches it; the symmetric form says it differs
+    assert "differs from the source" in r["verdict/other"]
+    # own data: a value column, and no paper to compare with
+    table = pd.read_csv(run / "results.csv", keep_default_na=False)
+    assert list(table.columns) == ["quantity", "paper", "value", "note"]
+    assert (table["paper"] == "").all()
+    assert "| quantity | paper | value | note |" in (run / "report.md").read_text()
     scores = pd.read_csv(run / "scores.csv")
     assert sorted(scores.groupby("set").size().items()) == [("other", 8), ("policy", 8),
                                                             ("source", 10)]
@@ -173,6 +186,55 @@ def test_validate_readme_command_sigma_near_one_for_the_same_hmm(styles):
     assert counts["/data/policy/fresh_001/steer"] == 1200  # 24 s at 50 Hz
     n_windows = scores.query("trajectory == 'fresh_001'")["symbols"].item()
     assert counts["/hmm/window_loglik/policy/fresh_001"] == n_windows
+
+
+@pytest.mark.parametrize("sigma, symmetric, floor, expected", [
+    ((0.9, 0.85, 0.95), (0.9, 0.8, 0.95), {"sigma": (0.9, 0.88, 0.92),
+                                            "symmetric": (0.9, 0.86, 0.93)},
+     "indistinguishable from the source"),
+    ((0.5, 0.45, 0.55), (0.2, 0.15, 0.25), {"sigma": (0.9, 0.88, 0.92),
+                                            "symmetric": (0.9, 0.86, 0.93)},
+     "differs from the source"),
+    # the issue's case: a jerky style the one-sided form calls similar
+    ((1.04, 1.0, 1.09), (0.17, 0.15, 0.2), {"sigma": (0.9, 0.88, 0.92),
+                                             "symmetric": (0.9, 0.86, 0.93)},
+     "the one-sided form says similar but the symmetric form disagrees: trust the "
+     "symmetric (differs"),
+    ((0.5, 0.45, 0.55), (0.9, 0.87, 0.95), {"sigma": (0.9, 0.88, 0.92),
+                                            "symmetric": (0.9, 0.86, 0.93)},
+     "the symmetric form says similar but the one-sided form disagrees: trust the "
+     "symmetric (indistinguishable"),
+    # the top of the interval at exactly the floor's bottom reaches it
+    ((0.8, 0.7, 0.88), (0.8, 0.7, 0.86), {"sigma": (0.9, 0.88, 0.92),
+                                          "symmetric": (0.9, 0.86, 0.93)},
+     "indistinguishable"),
+    ((1.04, 1.0, 1.09), None, {"sigma": (0.9, 0.88, 0.92)},
+     "one-sided form only (too few symbols for an HMM of its own): it reaches"),
+    ((0.3, 0.2, 0.4), (0.2, 0.1, 0.3), {}, "no held-out level to compare with"),
+])
+def test_each_verdict_follows_the_stated_rule(sigma, symmetric, floor, expected):
+    from studies.validate import verdict
+
+    assert verdict(sigma, symmetric, floor).startswith(expected)
+
+
+def test_window_seconds_is_the_window_at_the_source_rate(styles, tmp_path):
+    """0.32 s at 50 Hz is the default 16 samples: the same numbers as giving 16."""
+    common = ["study.data.source=demos/*.csv", "+study.data.compare.other=other"]
+    seconds = results(run_inprocess(styles, "validate", *common,
+                                    "study.data.window_seconds=0.32"))
+    samples = results(run_inprocess(styles, "validate", *common, "study.encoder.window=16"))
+    pd.testing.assert_series_equal(seconds, samples)
+    other = results(run_inprocess(styles, "validate", *common,
+                                  "study.data.window_seconds=0.64"))
+    assert other["sigma/other"] != samples["sigma/other"]  # 32 samples: another encoder
+    with pytest.raises(TrajectoryError, match=r"window_seconds=0.01 is 0 sample\(s\) at the "
+                                              r"source's rate of 50"):
+        run_inprocess(styles, "validate", *common, "study.data.window_seconds=0.01")
+    with pytest.raises(ValueError, match="study.data.window_seconds must be given with a "
+                                         "time column"):
+        run_inprocess(styles, "validate", *common, "study.data.window_seconds=1",
+                      "study.data.time_column=null")
 
 
 def heldout_by_hand(demos: Path) -> float:
@@ -220,7 +282,7 @@ def test_rank_puts_the_sluggish_operations_at_the_bottom(tmp_path):
     assert r["ranking/worst"] in set(ranking.query("label == 'bad'").trajectory)
     per_iteration = read_row_counts(tmp_path / "run" / "recording.rrd")
     assert per_iteration["/hmm/iteration_score/op00"] == 10  # smoke: 10 iterations
-    assert (tmp_path / "run" / "figures" / "fig8_ranking.png").is_file()
+    assert (tmp_path / "run" / "figures" / "ranking.png").is_file()
 
 
 def test_every_file_format_gives_the_same_sigma(styles, tmp_path):

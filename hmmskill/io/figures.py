@@ -42,8 +42,10 @@ def label_point(ax: plt.Axes, text: str, xy, arrow: bool = False, fontsize: floa
 
 
 def similarity_heatmap(table: pd.DataFrame, title: str, paper: pd.DataFrame | None = None):
-    """Annotated heatmap of a sigma table (rows compared, columns HMMs), paper beside it."""
-    panels = [("reproduced", table)] + ([("paper", paper)] if paper is not None else [])
+    """Annotated heatmap of a sigma table (rows compared, columns HMMs), paper beside it
+    (then the two panels are titled ``reproduced`` and ``paper``)."""
+    panels = ([("reproduced", table), ("paper", paper)] if paper is not None
+              else [("", table)])
     fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.8),
                              squeeze=False)
     for ax, (label, data) in zip(axes[0], panels):

@@ -29,7 +29,8 @@ GOALS = {
 
 def goals(ctx) -> None:
     """One `finding/<goal>` row per goal whose rows this run wrote."""
-    values = dict(zip(*ctx.results.to_frame()[["quantity", "reproduced"]].T.values))
+    table = ctx.results.to_frame()
+    values = dict(zip(table["quantity"], table[ctx.results.value_column]))
     for name, (what, tests) in GOALS.items():
         if not all(q in values for q in tests):
             continue
