@@ -169,7 +169,8 @@ SIMULATOR_BENCHMARKS: tuple[Callable[[BenchmarkStudy, RunContext], list[Timing]]
 
 
 def blueprint() -> rrb.Blueprint:
-    return rrb.Blueprint(rrb.TimeSeriesView(origin="benchmark", name="median seconds"))
+    return rrb.Blueprint(rrb.TimeSeriesView(origin="benchmark", name="median seconds"),
+                         rrb.TimePanel(timeline="step", state="collapsed"), collapse_panels=True)
 
 
 def run(study: BenchmarkStudy, ctx: RunContext) -> None:
@@ -353,7 +354,7 @@ def _kernel_sizes(study: BenchmarkStudy, ctx: RunContext) -> list[Timing]:
             compile_s = time.perf_counter() - started
             generated_s, generated = best_seconds(one_pass(module), study.repeats,
                                                   warmup=False)
-            ctx.results.add(f"{key}/compile_s", compile_s,
+            ctx.results.add(f"{key}/compile_seconds", compile_s,
                             note="generation, compilation and the first pass, wall clock")
             ctx.results.add(f"{key}/generated_ns", generated_s * per,
                             note="per symbol and state, one forward-backward pass")

@@ -24,6 +24,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from hmmskill.io.figures import similarity_heatmap
+from hmmskill.io.progress import progress
 from hmmskill.monitor import subsequence_scores, window_end_samples
 from hmmskill.similarity import (
     bootstrap_similarity,
@@ -64,41 +65,60 @@ class DrivingStudy(DrivingSettings):
     bootstrap_block: Optional[int] = None
     figure_seconds: float = 60.0
     render_view: bool = True
+    view_frames: int = 30
     record_stride: int = 5
 
     def __post_init__(self):
         super().__post_init__()
-        require_positive("study", self, "n_boot", "figure_seconds", "record_stride")
+        require_positive("study", self, "n_boot", "figure_seconds", "record_stride",
+                         "view_frames")
         check_block("study.bootstrap_block", self.bootstrap_block)
 
 
 SCHEMA = DrivingStudy
 
 
+#: Half the extent (m) of the box a 3-D view keeps in sight around each car.
+FOLLOW_HALF_EXTENT = (10.0, 4.0, 3.0)
+#: Each drive's colour, its car's and its lines': a driver's own and (lighter) its model's.
+COLOURS = {"oliver": (200, 60, 60), "oliver_model": (240, 150, 130),
+           "stan": (60, 120, 200), "stan_model": (130, 190, 240)}
+
+
+def _plot(origin: str, name: str, **kwargs) -> rrb.TimeSeriesView:
+    """A time-series view with its legend in a corner, out of the data's middle."""
+    return rrb.TimeSeriesView(origin=origin, name=name, plot_legend=rrb.PlotLegend(
+        rrb.Corner2D.LeftTop), **kwargs)
+
+
 def blueprint() -> rrb.Blueprint:
-    """A view per drive that follows its car, the driver's view, and every signal."""
-    follow = [rrb.Spatial3DView(origin=f"world/{name}/car", contents=f"world/{name}/**",
-                                name=f"{name}: following the car") for name in SEQUENCES]
+    """A view per drive that follows its car, the driver's view along Stan's drive, and
+    the signals in tabs of two plots each, on the ``sim_time`` timeline."""
+    follow = [rrb.Spatial3DView(origin=f"world/{name}", name=f"{name}: following the car",
+                                eye_controls=rrb.EyeControls3D(
+                                    tracking_entity=f"world/{name}/car/frame"))
+              for name in SEQUENCES]
     return rrb.Blueprint(rrb.Horizontal(
         rrb.Vertical(
             rrb.Tabs(*follow),
-            rrb.Spatial2DView(origin="driver_view", name="Figure 5: the driver's view"),
-            row_shares=[3, 1],
+            rrb.Spatial2DView(origin="driver_view", name="Stan's view of the road ahead"),
+            row_shares=[3, 2],
         ),
-        rrb.Vertical(
-            rrb.TimeSeriesView(origin="signals/delta", name="steering delta (rad)"),
-            rrb.TimeSeriesView(origin="signals/pedal", name="pedal P (N)"),
-            rrb.TimeSeriesView(origin="signals", contents=["signals/v_eta/**",
-                                                           "signals/v_xi/**"],
-                               name="forward v_eta and lateral v_xi speed (m/s)"),
-            rrb.TimeSeriesView(origin="signals/omega", name="yaw rate omega (rad/s)"),
-            rrb.TimeSeriesView(origin="hmm/window_loglik",
-                               name="log P per symbol under each driver's HMM"),
-            rrb.TimeSeriesView(origin="hmm/symbols", name="symbols"),
-            rrb.TimeSeriesView(origin="hmm/training", name="HMM training"),
+        rrb.Tabs(
+            rrb.Vertical(_plot("signals/delta", "steering delta (rad)"),
+                         _plot("signals/pedal", "pedal P (N)"), name="commands"),
+            rrb.Vertical(_plot("signals", "forward v_eta and lateral v_xi speed (m/s)",
+                               contents=["signals/v_eta/**", "signals/v_xi/**"]),
+                         _plot("signals/omega", "yaw rate omega (rad/s)"), name="motion"),
+            rrb.Vertical(_plot("hmm/window_loglik",
+                               "log P per symbol under each driver's HMM"),
+                         _plot("hmm/symbols", "symbols"), name="HMM scores"),
+            rrb.Grid(*[rrb.BarChartView(origin=f"hmm/training/{name}",
+                                        name=f"{name}: HMM training, rise per iteration")
+                       for name in SEQUENCES], name="HMM training"),
         ),
         column_shares=[3, 2],
-    ))
+    ), rrb.TimePanel(timeline="sim_time", state="collapsed"), collapse_panels=True)
 
 
 # ------------------------------------------------------------------ the study
@@ -114,7 +134,7 @@ def run(study: DrivingStudy, ctx: RunContext) -> None:
     hmms = {}
     for name in SEQUENCES:
         hmms[name] = hmm = validating_hmm(study, encoder, pieces[name], name, ctx)
-        ctx.recording.series(f"hmm/training/{name}", hmm.history_, timeline="iteration")
+        ctx.recording.training_curve(f"hmm/training/{name}", hmm.history_)
     log.info("driving: HMMs trained on %s symbols",
              {n: sum(len(p) for p in pieces[n]) for n in DRIVERS})
 
@@ -129,6 +149,7 @@ def run(study: DrivingStudy, ctx: RunContext) -> None:
         _command_figure(number, name, drives, study.figure_seconds, ctx)
     if study.render_view:
         _driver_view(study, ctx)
+        _driver_frames(study, drives["stan"], ctx)
     _record(study, drives, symbols, encoder, hmms, ctx)
 
 
@@ -266,7 +287,28 @@ def _driver_view(study: DrivingStudy, ctx: RunContext) -> None:
     ax.set_axis_off()
     ax.set_title("Figure 5: the driver's perspective preview of the road ahead")
     ctx.save_figure(fig, "fig5_driver_view.png")
-    ctx.recording.static("driver_view", rr.Image(image))
+
+
+def _driver_frames(study: DrivingStudy, drive, ctx: RunContext) -> None:
+    """The driver's view along Stan's recorded drive (``view_frames`` frames over its
+    first ``figure_seconds``), on the signals' timelines: the drive as a person saw it."""
+    from hmmskill.worlds.driving import CarPhysics
+    from hmmskill.worlds.driving.render import render_driver_view
+
+    road = Road.random(study.road.build(), ctx.seed_for("road/stan"))
+    car = study.car.build()
+    physics = CarPhysics.from_spec(car)
+    last = min(len(drive) - 1, int(study.figure_seconds / car.control_timestep))
+    steps = np.unique(np.linspace(0, last, study.view_frames).round().astype(int))
+    images = []
+    try:
+        for k in progress(steps, desc="the driver's view", unit="frame"):
+            physics.set_state(float(drive.x[k]), float(drive.y[k]), float(drive.yaw[k]),
+                              float(drive.v_eta[k]))
+            images.append(render_driver_view(physics, road, height=180, width=240))
+    finally:
+        physics.free()
+    ctx.recording.frames("driver_view", images, steps, seconds_per_step=car.control_timestep)
 
 
 def _record(study: DrivingStudy, drives, symbols, encoder, hmms, ctx: RunContext) -> None:
@@ -281,9 +323,13 @@ def _record(study: DrivingStudy, drives, symbols, encoder, hmms, ctx: RunContext
         ctx.recording.static(f"world/{name}/road", rr.LineStrips3D(
             [np.c_[median[:, 0], median[:, 1], np.zeros(len(median))]],
             colors=[[90, 90, 90]]))
-        ctx.recording.static(f"world/{name}/car", rr.Boxes3D(
+        ctx.recording.static(f"world/{name}/car/body", rr.Boxes3D(
             half_sizes=[[car.body_length / 2, car.width / 2, 0.7]],
-            colors=[[200, 60, 60] if "oliver" in name else [60, 120, 200]]))
+            colors=[COLOURS[name]]))
+        # what the view that follows the car keeps in sight (invisible)
+        half = np.array(FOLLOW_HALF_EXTENT)
+        ctx.recording.static(f"world/{name}/car/frame", rr.Points3D(
+            [-half, half], radii=0.01, colors=[[255, 255, 255, 0]]))
         steps = np.arange(0, len(d), stride)
         yaw = d.yaw[steps]
         quat = np.c_[np.cos(yaw / 2), np.zeros((len(steps), 2)), np.sin(yaw / 2)]
@@ -292,11 +338,11 @@ def _record(study: DrivingStudy, drives, symbols, encoder, hmms, ctx: RunContext
                             quat, steps=steps, seconds_per_step=dt)
         for signal in ("delta", "pedal", "omega", "v_xi", "v_eta"):
             ctx.recording.series(f"signals/{signal}/{name}", getattr(d, signal)[steps],
-                                 steps=steps, seconds_per_step=dt)
+                                 steps=steps, seconds_per_step=dt, color=COLOURS[name])
         window_steps = window_end_samples(len(symbols[name]), encoder.window,
                                           encoder.effective_hop)
         ctx.recording.series(f"hmm/symbols/{name}", symbols[name], steps=window_steps,
-                             seconds_per_step=dt)
+                             seconds_per_step=dt, color=COLOURS[name])
         for hmm_name in DRIVERS:
             scores, centres = subsequence_scores(hmms[hmm_name], symbols[name],
                                                  study.subsequence, encoder.effective_hop,

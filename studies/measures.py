@@ -191,7 +191,8 @@ class Family:
 
 def blueprint() -> rrb.Blueprint:
     return rrb.Blueprint(rrb.TimeSeriesView(origin="measures",
-                                            name="each measure against the level"))
+                                            name="each measure against the level"),
+                         rrb.TimePanel(timeline="step", state="collapsed"), collapse_panels=True)
 
 
 def run(study: MeasuresStudy, ctx: RunContext) -> None:

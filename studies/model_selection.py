@@ -95,7 +95,8 @@ SCHEMA = ModelSelectionStudy
 
 
 def blueprint() -> rrb.Blueprint:
-    return rrb.Blueprint(rrb.TimeSeriesView(origin="selection", name="candidates"))
+    return rrb.Blueprint(rrb.TimeSeriesView(origin="selection", name="candidates"),
+                         rrb.TimePanel(timeline="step", state="collapsed"), collapse_panels=True)
 
 
 def fidelity_distance(model, reference) -> float:

@@ -87,14 +87,18 @@ VALUE_COLUMN = "value"  # a user's own data: nothing is reproduced
 
 
 def blueprint() -> rrb.Blueprint:
+    legend = rrb.PlotLegend(rrb.Corner2D.LeftTop)
     return rrb.Blueprint(rrb.Vertical(
-        rrb.TimeSeriesView(origin="data", name="best and worst operations"),
+        rrb.TimeSeriesView(origin="data", name="best and worst operations",
+                           plot_legend=legend),
         rrb.TimeSeriesView(origin="hmm/window_loglik",
-                           name="log P(window | earlier windows)"),
-        rrb.Horizontal(rrb.TimeSeriesView(origin="hmm/training", name="HMM training"),
-                       rrb.TimeSeriesView(origin="hmm/iteration_score",
-                                          name="score of each operation per iteration")),
-    ))
+                           name="log P(window | earlier windows)", plot_legend=legend),
+        rrb.Horizontal(*[rrb.BarChartView(origin=f"hmm/{what}", name=name) for what, name in (
+            ("training/loglik", "HMM training: rise in log P per iteration"),
+            ("iteration_score/best", "best operation: rise in its score per iteration"),
+            ("iteration_score/worst", "worst operation: rise in its score per iteration"))]),
+        row_shares=[2, 2, 1],
+    ), rrb.TimePanel(timeline="sample", state="collapsed"), collapse_panels=True)
 
 
 def load_labels(path: str, trajectories: list[Trajectory], good: list[str]) -> pd.DataFrame:
@@ -211,10 +215,9 @@ def run(study: RankStudy, ctx: RunContext) -> None:
 def _training(ctx: RunContext, hmm, curve: np.ndarray, names: list[str], order) -> None:
     """Figure 7: the training log-likelihood, and each operation's score per iteration."""
     iterations = np.arange(1, len(curve) + 1)
-    ctx.recording.series("hmm/training/loglik", hmm.history_, timeline="iteration")
-    for i, name in enumerate(names):
-        ctx.recording.series(f"hmm/iteration_score/{entity_name(name)}", curve[:, i],
-                             steps=iterations, timeline="iteration")
+    ctx.recording.training_curve("hmm/training/loglik", hmm.history_)
+    for i, word in ((order[0], "best"), (order[-1], "worst")):
+        ctx.recording.training_curve(f"hmm/iteration_score/{word}", curve[:, i])
     gain = curve.sum(axis=1) - hmm.history_[0]
     reached = int(np.argmax(gain >= 0.99 * gain[-1])) + 1
     ctx.results.add("training/loglik_first", float(hmm.history_[0]),

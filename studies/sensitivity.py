@@ -118,8 +118,11 @@ class World:
 
 
 def blueprint() -> rrb.Blueprint:
+    # every series here is over iterations: the time panel selects that timeline
     return rrb.Blueprint(rrb.TimeSeriesView(
-        origin="hmm/training", name="HMM training at the paper's setting (log P per iteration)"))
+        origin="hmm/training", name="HMM training at the paper's setting (log P per iteration)",
+        plot_legend=rrb.PlotLegend(rrb.Corner2D.RightBottom)),
+        rrb.TimePanel(timeline="iteration", state="collapsed"), collapse_panels=True)
 
 
 def run(study: SensitivityStudy, ctx: RunContext) -> None:

@@ -78,13 +78,25 @@ SCHEMA = ToyStudy
 
 
 def blueprint() -> rrb.Blueprint:
+    """Figure 1, the stochastic run with the diverging model 1 in a view of its own (on
+    one axis it flattens every other series to a line), the scores and the training."""
+    legend = rrb.PlotLegend(rrb.Corner2D.LeftTop)
     return rrb.Blueprint(rrb.Vertical(
-        rrb.TimeSeriesView(origin="signals/fig1", name="Figure 1: Eq. 5 input"),
-        rrb.TimeSeriesView(origin="signals/stochastic", name="stochastic input, run 0"),
-        rrb.Horizontal(rrb.TimeSeriesView(origin="hmm/training", name="HMM training"),
+        rrb.TimeSeriesView(origin="signals/fig1", name="Figure 1: Eq. 5 input",
+                           plot_legend=legend),
+        rrb.Horizontal(
+            rrb.TimeSeriesView(origin="signals/stochastic",
+                               contents=["+ $origin/**", "- $origin/model1"],
+                               name="stochastic input, run 0", plot_legend=legend),
+            rrb.TimeSeriesView(origin="signals/stochastic/model1",
+                               name="model 1 on it: diverges (its own axis)"),
+            column_shares=[3, 2]),
+        rrb.Horizontal(rrb.BarChartView(origin="hmm/training/loglik",
+                                        name="HMM training: rise in log P per iteration"),
                        rrb.TimeSeriesView(origin="hmm/window_loglik",
-                                          name="log P per window, run 0")),
-    ))
+                                          name="log P per window, run 0",
+                                          plot_legend=legend)),
+    ), rrb.TimePanel(timeline="step", state="collapsed"), collapse_panels=True)
 
 
 def run(study: ToyStudy, ctx: RunContext) -> None:
@@ -149,7 +161,7 @@ def _stochastic_similarity(study: ToyStudy, ctx: RunContext) -> None:
 
     hmm = train_hmm(study.hmm, encoder.n_symbols_, pieces["system"], ctx.seed_for("hmm"),
                     what="of the system")
-    ctx.recording.series("hmm/training/loglik", hmm.history_, timeline="iteration")
+    ctx.recording.training_curve("hmm/training/loglik", hmm.history_)
 
     paper_order = {"model1": "near 0 (diverges)", "model2": "close to 1",
                    "model3": "lower than model2"}

@@ -174,12 +174,15 @@ VALUE_COLUMN = "value"  # a user's own data: nothing is reproduced
 
 
 def blueprint() -> rrb.Blueprint:
+    legend = rrb.PlotLegend(rrb.Corner2D.LeftTop)
     return rrb.Blueprint(rrb.Vertical(
-        rrb.TimeSeriesView(origin="data", name="trajectories"),
+        rrb.TimeSeriesView(origin="data", name="trajectories", plot_legend=legend),
         rrb.TimeSeriesView(origin="hmm/window_loglik",
-                           name="log P(window | earlier windows)"),
-        rrb.TimeSeriesView(origin="hmm/training", name="HMM training"),
-    ))
+                           name="log P(window | earlier windows)", plot_legend=legend),
+        rrb.BarChartView(origin="hmm/training/loglik",
+                         name="HMM training: rise in log P per iteration"),
+        row_shares=[2, 2, 1],
+    ), rrb.TimePanel(timeline="sample", state="collapsed"), collapse_panels=True)
 
 
 # --- shared with study=rank -----------------------------------------------------------
@@ -350,7 +353,7 @@ def run(study: ValidateStudy, ctx: RunContext) -> None:
         notes = {name: "; ".join(filter(None, [note, FLOOR_ZERO]))
                  for name, note in notes.items()}
     study.hmm.fit(hmm, flat[SOURCE], what="of the source")
-    ctx.recording.series("hmm/training/loglik", hmm.history_, timeline="iteration")
+    ctx.recording.training_curve("hmm/training/loglik", hmm.history_)
     ctx.results.add("hmm/free_parameters", free_parameters(hmm),
                     note=f"{study.hmm.n_states}-state {study.hmm.topology}, alphabet "
                          f"{encoder.n_symbols_}; source: {counts[SOURCE]} symbols in "

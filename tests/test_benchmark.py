@@ -151,7 +151,8 @@ def test_a_simulator_benchmark_needs_only_a_function_in_the_list(tmp_path, monke
     monkeypatch.setattr(benchmark, "SIMULATOR_BENCHMARKS", (fake_world,))
     tiny = BenchmarkStudy(n_symbols=8, n_sequences=3, sequence_length=20, long_length=50,
                           n_streams=2, repeats=1, lbg_vectors=200, lbg_levels=4,
-                          lbg_repeats=1, em_iterations=2, scaling_lengths=[100, 1000])
+                          lbg_repeats=1, em_iterations=2, scaling_lengths=[100, 1000],
+                          kernel_states=[2])
     with Recording(tmp_path / "recording.rrd", "test", "bench",
                    blueprint=benchmark.blueprint()) as recording:
         ctx = RunContext(tmp_path, 0, "smoke", ArrayCache(tmp_path / "cache", enabled=False),
@@ -179,7 +180,7 @@ def test_kernels_part_times_generated_against_generic_kernels(tmp_path):
         key = f"kernels/{topology}/n{N}"
         assert value(f"{key}/terms") == written
         assert value(f"{key}/generated_chosen") == 1
-        assert value(f"{key}/compile_s") > 0
+        assert value(f"{key}/compile_seconds") > 0
         assert value(f"{key}/loglik_rel_diff") < 1e-12
         assert value(f"{key}/generated_speedup") == pytest.approx(
             value(f"{key}/generic_ns") / value(f"{key}/generated_ns"), rel=1e-9)

@@ -30,7 +30,7 @@ from hmmskill.examples import (
     write_examples,
 )
 from hmmskill.hmm import DiscreteHMM
-from hmmskill.io.recording import read_row_counts
+from hmmskill.io.recording import logged_entities, read_row_counts
 from hmmskill.io.trajectories import TrajectoryError, load_trajectory, save_trajectory
 from hmmskill.metrics import free_parameters, parameter_budget, roc_auc
 from hmmskill.similarity import split_subsequences, stochastic_similarity
@@ -280,8 +280,10 @@ def test_rank_puts_the_sluggish_operations_at_the_bottom(tmp_path):
     assert ranking["loglik_total"].is_monotonic_decreasing
     assert ranking.tail(3)["label"].eq("bad").all()
     assert r["ranking/worst"] in set(ranking.query("label == 'bad'").trajectory)
-    per_iteration = read_row_counts(tmp_path / "run" / "recording.rrd")
-    assert per_iteration["/hmm/iteration_score/op00"] == 10  # smoke: 10 iterations
+    entities = logged_entities(tmp_path / "run" / "recording.rrd")
+    for word in ("best", "worst"):  # per iteration, as static bars (no timeline)
+        assert entities[f"hmm/iteration_score/{word}"] == {"archetypes": {"BarChart"},
+                                                           "timelines": set()}
     assert (tmp_path / "run" / "figures" / "ranking.png").is_file()
 
 

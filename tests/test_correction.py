@@ -360,7 +360,7 @@ class _SignEncoder:
 
     window = 2
 
-    def transform(self, window):
+    def encode(self, window):
         return np.array([int(np.asarray(window)[:, 0].sum() > 0)])
 
 

@@ -18,6 +18,8 @@ from hmmskill.io.recording import (
     entities_outside_views,
     read_row_counts,
     read_series,
+    selected_timeline,
+    series_off_timeline,
 )
 from hmmskill.worlds.driving import DriveLog, Road, RoadSpec, drive, make_driver
 from studies.app import RunContext, resolve
@@ -91,7 +93,9 @@ def test_figures_and_recording(smoke_run):
         assert f"/world/{name}/road" in counts
         for hmm in ("oliver_hmm", "stan_hmm"):  # a score over time under each driver's HMM
             assert counts[f"/hmm/window_loglik/{hmm}/{name}"] >= 2
-    assert "/driver_view" in counts
+    assert counts["/driver_view"] == 3  # frames along Stan's drive (smoke: 3)
+    for name in ("oliver", "stan"):
+        assert f"/hmm/training/{name}" in counts
 
 
 def test_every_logged_entity_is_in_a_view_and_each_drive_has_a_view_following_its_car(
@@ -99,12 +103,21 @@ def test_every_logged_entity_is_in_a_view_and_each_drive_has_a_view_following_it
     from studies import driving
 
     path = smoke_run / "recording.rrd"
-    assert entities_outside_views(path, driving.blueprint()) == []
-    views = blueprint_views(driving.blueprint())
+    blueprint = driving.blueprint()
+    assert entities_outside_views(path, blueprint) == []
+    assert selected_timeline(blueprint) == "sim_time"
+    assert series_off_timeline(path, blueprint) == []  # no view empty on that timeline
+    views = {v[1]: v for v in blueprint_views(blueprint)}
+    follow = {view.origin.strip("/") if hasattr(view, "origin") else None: view
+              for view in blueprint.root_container.contents[0].contents[0].contents}
     for name in ("oliver", "oliver_model", "stan", "stan_model"):
-        # the view's origin is the moving car, so the view follows it; its road is in it
-        [(kind, _, rules)] = [v for v in views if v[1] == f"world/{name}/car"]
-        assert kind == "3D" and rules == [f"world/{name}/**"]
+        # each drive's view holds its road and its car, and its eye tracks the car's
+        # frame: an invisible box around the car, so the car stays in sight and large
+        assert views[f"world/{name}"][0] == "3D"
+        eye = follow[f"world/{name}"].properties["EyeControls3D"]
+        assert eye.tracking_entity.as_arrow_array().to_pylist() == [f"world/{name}/car/frame"]
+        assert {f"/world/{name}/car/body", f"/world/{name}/car/frame"} <= set(
+            read_row_counts(path))
     window_steps, _ = read_series(path, "hmm/window_loglik/stan_hmm/stan")
     sample_steps, _ = read_series(path, "signals/delta/stan")
     assert sample_steps[0] <= window_steps[0] and window_steps[-1] <= sample_steps[-1] + 5

@@ -190,10 +190,11 @@ def test_renaming_a_comparison_set_changes_none_of_its_numbers(styles, tmp_path)
         table = results(run)
         table.index = table.index.str.replace(f"/{name}", "/SET", regex=False)
         (run / "results.csv").unlink()
-        return table.astype(float)
+        return table
 
     policy, other = numbers("policy"), numbers("a_b")
-    pd.testing.assert_series_equal(policy, other)
+    pd.testing.assert_series_equal(policy, other)  # the numbers, and the verdict's words
+    assert "verdict/SET" in policy.index
     assert "symmetric/SET" in policy.index and "sigma/SET/ci_low" in policy.index
 
 

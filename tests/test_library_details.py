@@ -480,7 +480,7 @@ def test_unvisited_states_keep_their_rows_and_one_sequence_updates_the_start():
 
 
 def test_sequence_shapes_lengths_and_masks_are_named_exactly():
-    one, two = DiscreteHMM(2, 3), DiscreteHMM(2, [3, 3])
+    one, two = DiscreteHMM(2, 3).initialize(), DiscreteHMM(2, [3, 3]).initialize()
     with pytest.raises(ValueError, match=r"must be \(T,\) or \(T, 1\)$"):
         one.score(np.zeros((4, 2), dtype=int))
     with pytest.raises(ValueError, match=r"must be \(T, 2\)$"):

@@ -17,7 +17,7 @@ class Encoder:
 
     window, effective_hop = WINDOW, HOP
 
-    def transform(self, x):
+    def encode(self, x):
         return np.array([int(round(np.asarray(x)[-1, 0]))])
 
 

@@ -13,7 +13,13 @@ import rerun.blueprint as rrb
 from test_byod import run_inprocess
 
 from hmmskill.examples import write_examples
-from hmmskill.io.recording import Recording, entities_outside_views, logged_entities
+from hmmskill.io.recording import (
+    Recording,
+    entities_outside_views,
+    logged_entities,
+    selected_timeline,
+    series_off_timeline,
+)
 from studies.config import study_modules
 
 STUDIES = {
@@ -44,7 +50,12 @@ def test_every_logged_entity_is_in_a_view_that_draws_it(workdir, study):
     path = run / "recording.rrd"
     entities = logged_entities(path)
     assert len(entities) >= 3
-    assert entities_outside_views(path, study_modules()[study].blueprint()) == []
+    blueprint = study_modules()[study].blueprint()
+    assert entities_outside_views(path, blueprint) == []
+    # every time series is on the timeline the blueprint opens the viewer at, so no
+    # view is empty there (curves over iterations or ranks are static bar charts)
+    assert selected_timeline(blueprint) is not None
+    assert series_off_timeline(path, blueprint) == []
     if study == "toy":
         check_toy_windows_beside_samples(path)
 
@@ -62,6 +73,20 @@ def check_toy_windows_beside_samples(path):
     assert windows.max() > 0.5 * samples.max()  # spread over the run, not 0, 1, 2, ...
     assert windows.max() < samples.max()
     assert np.all(np.diff(windows) > 1)
+
+
+def test_the_timeline_check_finds_a_series_its_views_cannot_plot(tmp_path):
+    path = tmp_path / "r.rrd"
+    with Recording(path, "t", "t") as recording:
+        recording.series("signals/a", [1.0, 2.0])
+        recording.series("hmm/training", [1.0, 2.0], timeline="iteration")
+        recording.training_curve("hmm/curve", [-10.0, -4.0, -3.0])
+    on_step = rrb.Blueprint(rrb.TimeSeriesView(origin="/"), rrb.TimePanel(timeline="step"))
+    assert series_off_timeline(path, on_step) == ["hmm/training"]
+    assert series_off_timeline(path, rrb.Blueprint(rrb.TimeSeriesView(origin="/"))) == [
+        "hmm/training", "signals/a"]  # no timeline selected: the viewer's guess
+    assert logged_entities(path)["hmm/curve"] == {"archetypes": {"BarChart"},
+                                                  "timelines": set()}
 
 
 def test_the_check_finds_an_entity_no_view_shows(tmp_path):

@@ -17,4 +17,5 @@ n_boot: ${scale:1000,200}
 bootstrap_block: null             # subsequences per bootstrap block; null: round(n^(1/3)), 1: independent
 figure_seconds: 60
 render_view: true
+view_frames: ${scale:30,3}            # the driver's view, frames over the first figure_seconds
 record_stride: ${scale:5,10}

@@ -28,8 +28,11 @@ class Recording:
         self.stream.save(self._tmp, default_blueprint=blueprint)
 
     def series(self, entity: str, values, steps=None, timeline: str = "step",
-               seconds_per_step: float | None = None) -> None:
-        """A scalar time series on the ``timeline`` sequence (and ``sim_time`` if timed)."""
+               seconds_per_step: float | None = None, color=None) -> None:
+        """A scalar time series on the ``timeline`` sequence (and ``sim_time`` if timed),
+        in ``color`` (RGB) if given, else the viewer's choice."""
+        if color is not None:
+            self.stream.log(entity, rr.SeriesLines(colors=[color]), static=True)
         values = np.asarray(values, dtype=float)
         steps = np.arange(len(values)) if steps is None else np.asarray(steps)
         indexes = [rr.TimeColumn(timeline, sequence=steps)]
@@ -55,6 +58,31 @@ class Recording:
 
     def static(self, entity: str, archetype) -> None:
         self.stream.log(entity, archetype, static=True)
+
+    def bars(self, entity: str, values, abscissa=None) -> None:
+        """Values over something other than the recording's time (iterations, ranks,
+        arrivals) as a static bar chart, at ``abscissa`` (default 0, 1, ...). Static,
+        so a view shows it whatever timeline the viewer is on: a time series on a
+        timeline of its own would leave its view empty on the main one."""
+        kwargs = {} if abscissa is None else {"abscissa": np.asarray(abscissa, dtype=float)}
+        self.stream.log(entity, rr.BarChart(np.asarray(values, dtype=float), **kwargs),
+                        static=True)
+
+    def training_curve(self, entity: str, history) -> None:
+        """A training log-likelihood per iteration, as bars of its rise from the first
+        iteration's (the raw values, all about equally negative, would look flat)."""
+        history = np.asarray(history, dtype=float)
+        self.bars(entity, history - history[0])
+
+    def frames(self, entity: str, images, steps, timeline: str = "step",
+               seconds_per_step: float | None = None) -> None:
+        """Images at the given steps: a video-like stream beside the signals."""
+        for step, image in zip(steps, images):
+            self.stream.set_time(timeline, sequence=int(step))
+            if seconds_per_step is not None:
+                self.stream.set_time("sim_time", duration=float(step) * seconds_per_step)
+            self.stream.log(entity, rr.Image(image))
+        self.stream.reset_time()
 
     def close(self) -> None:
         self.stream.disconnect()
@@ -158,6 +186,22 @@ def entities_outside_views(path: str | os.PathLike, blueprint: rrb.Blueprint) ->
     return sorted(entity for entity, info in logged_entities(path).items()
                   if info["archetypes"] and not any(view_shows(v, entity, info["archetypes"])
                                                     for v in views))
+
+
+def selected_timeline(blueprint: rrb.Blueprint) -> str | None:
+    """The timeline a blueprint's time panel selects (None: the viewer picks)."""
+    panel = getattr(blueprint, "time_panel", None)
+    return None if panel is None else getattr(panel, "timeline", None)
+
+
+def series_off_timeline(path: str | os.PathLike, blueprint: rrb.Blueprint) -> list[str]:
+    """Time series that no time-series view can plot on the timeline the blueprint's
+    time panel selects: a view plots against the viewer's timeline only, so such an
+    entity would leave its view empty (for tests). All of them if none is selected."""
+    timeline = selected_timeline(blueprint)
+    series = {"Scalars", "SeriesLines", "SeriesPoints"}
+    return sorted(entity for entity, info in logged_entities(path).items()
+                  if info["archetypes"] & series and timeline not in info["timelines"])
 
 
 def read_series(path: str | os.PathLike, entity: str, timeline: str = "step"

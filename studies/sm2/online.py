@@ -38,7 +38,7 @@ def online(study, n_symbols, symbols, batch_scores, ctx):
                              f"with the first {n_seen} (partial_fit, batches of "
                              f"{study.online_batch}) against batch training on all "
                              f"({study.hmm.n_iter} iterations)")
-    ctx.recording.series("online/spearman", rho, steps=seen, timeline="arrivals")
+    ctx.recording.bars("online/spearman", rho, abscissa=seen)
     fig, ax = plt.subplots(figsize=(6, 3.4))
     ax.plot(seen, rho, "o-")
     ax.set_xlabel("operations fed to the online update")

@@ -37,8 +37,7 @@ def ranking_results(study, scores, qualities, lengths, best, worst, ctx):
                             note=f"P(a smooth operation scores above a {other} one) by "
                                  f"{meaning[rank_by]}; labels never seen by training")
     _length_controlled(study, scores["total"], qualities, lengths, ctx)
-    ctx.recording.series(f"scores/{study.rank_by}", scores[study.rank_by], steps=numbers,
-                         timeline="trajectory")
+    ctx.recording.bars(f"scores/{study.rank_by}", scores[study.rank_by], abscissa=numbers)
     fig = ranking_plot(scores[study.rank_by],
                        f"Figure {study.FIGURE} counterpart ({study.SPACE}): "
                        f"score of every trajectory",

@@ -23,39 +23,51 @@ from .sluggish import sluggish
 from .training import encode, train, training_results
 
 
+def _plot(origin: str, name: str) -> rrb.TimeSeriesView:
+    """A time-series view with its legend in a corner, out of the data's middle."""
+    return rrb.TimeSeriesView(origin=origin, name=name,
+                              plot_legend=rrb.PlotLegend(rrb.Corner2D.LeftTop))
+
+
 def blueprint() -> rrb.Blueprint:
+    """Three tabs: the operations (the arms and their signals, on ``step``), training and
+    ranking (static bar charts: they are not on the operations' time), correction."""
     return rrb.Blueprint(rrb.Tabs(
         rrb.Horizontal(
             rrb.Spatial3DView(origin="world", name="SM^2: replay (centre), best, worst"),
-            rrb.Vertical(
-                rrb.TimeSeriesView(origin="signals/z", name="Z position (m)"),
-                rrb.TimeSeriesView(origin="signals/vz", name="Z velocity (m/s)"),
-                rrb.TimeSeriesView(origin="signals/joints",
-                                   name="joint angles of the replay (rad)"),
-                rrb.TimeSeriesView(origin="hmm/symbol", name="symbols"),
-                rrb.TimeSeriesView(origin="hmm/log_increment", name="log P(o_t | past)"),
-                rrb.TimeSeriesView(origin="hmm/monitor",
-                                   name="the monitor's alarm statistic and threshold"),
+            rrb.Tabs(
+                rrb.Vertical(_plot("signals/z", "Z position (m)"),
+                             _plot("signals/vz", "Z velocity (m/s)"), name="motion"),
+                rrb.Vertical(_plot("signals/joints", "joint angles of the replay (rad)"),
+                             _plot("hmm/symbol", "symbols"), name="joints, symbols"),
+                rrb.Vertical(_plot("hmm/log_increment", "log P(o_t | past)"),
+                             _plot("hmm/monitor",
+                                   "the monitor's alarm statistic and threshold"),
+                             name="monitor"),
             ),
             column_shares=[3, 2], name="operations"),
-        rrb.Vertical(
-            rrb.TimeSeriesView(origin="hmm/training", name="training log-likelihood"),
-            rrb.TimeSeriesView(origin="hmm/convergence", name="Figure 7: best and worst"),
-            rrb.TimeSeriesView(origin="scores", name="Figures 8-10: score per trajectory"),
-            rrb.TimeSeriesView(origin="online", name="online vs batch ranking"),
-            name="training"),
+        rrb.Grid(
+            rrb.BarChartView(origin="hmm/training/loglik",
+                             name="training: rise in log P per iteration"),
+            rrb.BarChartView(origin="hmm/convergence/best",
+                             name="Figure 7, best operation: rise per iteration"),
+            rrb.BarChartView(origin="hmm/convergence/worst",
+                             name="Figure 7, worst operation: rise per iteration"),
+            rrb.BarChartView(origin="scores", name="Figures 8-10: score per trajectory"),
+            rrb.BarChartView(origin="online/spearman",
+                             name="online vs batch ranking: Spearman after n operations"),
+            name="training and ranking"),
         rrb.Horizontal(
             rrb.Spatial3DView(origin="correction/world", name="raw (left) and corrected arm"),
             rrb.Vertical(
-                rrb.TimeSeriesView(origin="correction/z", name="Z position (m)"),
-                rrb.TimeSeriesView(origin="correction/command",
-                                   name="Z velocity: operator's command, to the arm (m/s)"),
-                rrb.TimeSeriesView(origin="correction/monitor",
-                                   name="monitor of the operator's window: "
-                                        "statistic, threshold, alarm"),
+                _plot("correction/z", "Z position (m)"),
+                _plot("correction/command",
+                      "Z velocity: operator's command, to the arm (m/s)"),
+                _plot("correction/monitor",
+                      "monitor of the operator's window: statistic, threshold, alarm"),
             ),
             column_shares=[3, 2], name="correction"),
-    ))
+    ), rrb.TimePanel(timeline="step", state="collapsed"), collapse_panels=True)
 
 
 def run(study: Sm2Study, ctx: RunContext) -> None:

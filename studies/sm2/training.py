@@ -64,10 +64,8 @@ def training_results(study, hmm, curve, per_iteration, best, worst, lengths, ctx
                     note=f"{lengths.sum()} training symbols, "
                          f"{lengths.sum() / n_params:.2f} per parameter (paper 000 asks for "
                          f"well over 1)")
-    ctx.recording.series("hmm/training/loglik", curve, timeline="iteration")
-    steps = np.arange(len(per_iteration))
+    ctx.recording.training_curve("hmm/training/loglik", curve)
     for idx, word in ((best, "best"), (worst, "worst")):
-        ctx.recording.series(f"hmm/convergence/{word}", per_iteration[:, idx], steps=steps,
-                             timeline="iteration")
+        ctx.recording.training_curve(f"hmm/convergence/{word}", per_iteration[:, idx])
     ctx.save_figure(convergence_plot(per_iteration, best, worst, converged, study.SPACE),
                     f"fig7_convergence_{study.SPACE}.png")

@@ -13,7 +13,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 from hmmskill.worlds.driving.car import (  # noqa: E402
     CarPhysics, CarSpec, DrivingTask, TaskSpec, make_environment)
-from hmmskill.worlds.driving.drive import (  # noqa: E402
+from hmmskill.worlds.driving.drives import (  # noqa: E402
     DriveLog, ModelDriver, drive, jitter_previous_commands, model_features)
 from hmmskill.worlds.driving.drivers import (  # noqa: E402
     Driver, DriverParams, driver_preset, make_driver)
