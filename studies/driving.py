@@ -79,7 +79,7 @@ SCHEMA = DrivingStudy
 
 
 #: Half the extent (m) of the box a 3-D view keeps in sight around each car.
-FOLLOW_HALF_EXTENT = (10.0, 4.0, 3.0)
+FOLLOW_HALF_EXTENT = (15.0, 6.0, 4.0)
 #: Each drive's colour, its car's and its lines': a driver's own and (lighter) its model's.
 COLOURS = {"oliver": (200, 60, 60), "oliver_model": (240, 150, 130),
            "stan": (60, 120, 200), "stan_model": (130, 190, 240)}

@@ -13,7 +13,7 @@ import pandas as pd  # noqa: E402
 import pytest  # noqa: E402
 from omegaconf import OmegaConf  # noqa: E402
 
-from hmmskill.io.recording import read_row_counts, read_series  # noqa: E402
+from hmmskill.io.recording import read_bars, read_row_counts  # noqa: E402
 from hmmskill.metrics import free_parameters, iterations_to_converge, roc_auc  # noqa: E402
 from hmmskill.monitor import (  # noqa: E402
     DETECTORS,
@@ -138,8 +138,9 @@ def test_study_writes_scores_results_figures_and_recording(runs, space):
     assert str(table.loc["best", "paper"]) == {"cartesian": "95", "joint": "77",
                                                "velocity": "49"}[space]
     # the convergence rows from the training curve the recording holds
-    _, curve = read_series(folder / "recording.rrd", "hmm/training/loglik", "iteration")
-    assert len(curve) == 9  # the initial model and 8 smoke iterations
+    # the training log-likelihood's rise from the initial model, per iteration
+    curve = read_bars(folder / "recording.rrd", "hmm/training/loglik")
+    assert len(curve) == 9 and curve[0] == 0  # the initial model and 8 smoke iterations
     assert table.loc["iterations_to_converge", "reproduced"] == iterations_to_converge(
         curve, 0.01)
     assert table.loc["loglik_rise_at_6", "reproduced"] == pytest.approx(

@@ -100,11 +100,15 @@ class Recording:
 
 
 def read_row_counts(path: str | os.PathLike) -> dict[str, int]:
-    """Rows per entity path in a recording (for tests and checks)."""
-    counts: dict[str, int] = {}
+    """Rows per entity path in a recording (for tests and checks): its time-indexed
+    rows, or, for an entity logged only as static, its static rows (a series' static
+    style, its colour, is not a sample)."""
+    temporal: dict[str, int] = {}
+    static: dict[str, int] = {}
     for chunk in rr.chunk.RrdReader(str(path)).stream().collect().stream():
+        counts = static if chunk.is_static else temporal
         counts[chunk.entity_path] = counts.get(chunk.entity_path, 0) + chunk.num_rows
-    return counts
+    return {**static, **temporal}
 
 
 #: the view kinds (``class_identifier``) that draw each archetype
@@ -202,6 +206,17 @@ def series_off_timeline(path: str | os.PathLike, blueprint: rrb.Blueprint) -> li
     series = {"Scalars", "SeriesLines", "SeriesPoints"}
     return sorted(entity for entity, info in logged_entities(path).items()
                   if info["archetypes"] & series and timeline not in info["timelines"])
+
+
+def read_bars(path: str | os.PathLike, entity: str) -> np.ndarray:
+    """The values of one static bar chart of a recording (``Recording.bars``)."""
+    reader = rr.chunk.RrdReader(str(path))
+    for chunk in reader.stream().filter(content="/" + entity.lstrip("/")).to_chunks():
+        batch = chunk.to_record_batch()
+        if "BarChart:values" in batch.schema.names:
+            return np.asarray(batch.column("BarChart:values").to_pylist()[-1][0]["buffer"],
+                              dtype=float)
+    raise KeyError(f"{path} has no bar chart {entity!r}")
 
 
 def read_series(path: str | os.PathLike, entity: str, timeline: str = "step"

@@ -15,6 +15,8 @@ from .schema import SIGNALS
 
 #: Where each run of the arm is drawn in the 3D view (m, world frame): side by side.
 RUN_OFFSETS = {"replay": (0.0, 0.0, 0.0), "best": (0.0, 1.4, 0.0), "worst": (0.0, -1.4, 0.0)}
+#: Each run's line colour: the replay blue, the best operation green, the worst red.
+RUN_COLOURS = {"replay": (60, 120, 200), "best": (40, 160, 80), "worst": (210, 60, 60)}
 
 
 def selection(study, hmm, encoder, symbols, operations, best, worst, held_out, ctx):
@@ -92,8 +94,9 @@ def _log_run(study, name, op, encoder, increment, judged, ctx):
     for b, body in enumerate(op.body_names):
         ctx.recording.poses(f"world/{name}/{body}", op.body_positions[:, b],
                             op.body_quaternions[:, b], seconds_per_step=dt)
-    ctx.recording.series(f"signals/z/{name}", op.z, seconds_per_step=dt)
-    ctx.recording.series(f"signals/vz/{name}", op.vz, seconds_per_step=dt)
+    colour = RUN_COLOURS.get(name)
+    ctx.recording.series(f"signals/z/{name}", op.z, seconds_per_step=dt, color=colour)
+    ctx.recording.series(f"signals/vz/{name}", op.vz, seconds_per_step=dt, color=colour)
     if name == "replay":
         for j in range(op.joints.shape[1]):
             ctx.recording.series(f"signals/joints/j{j + 1}", op.joints[:, j],
@@ -105,9 +108,10 @@ def _log_run(study, name, op, encoder, increment, judged, ctx):
         ctx.recording.series(f"hmm/symbol/{name}{suffix}", symbols[:, r], steps=ends,
                              seconds_per_step=dt)
     ctx.recording.series(f"hmm/log_increment/{name}", increment, steps=ends,
-                         seconds_per_step=dt)
+                         seconds_per_step=dt, color=colour)
     statistic, threshold = judged
-    ctx.recording.series(f"hmm/monitor/{name}", statistic, steps=ends, seconds_per_step=dt)
+    ctx.recording.series(f"hmm/monitor/{name}", statistic, steps=ends, seconds_per_step=dt,
+                         color=colour)
     ctx.recording.series(f"hmm/monitor/{name}_threshold", np.full(len(ends), threshold),
                          steps=ends, seconds_per_step=dt)
 
