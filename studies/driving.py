@@ -121,6 +121,23 @@ def blueprint() -> rrb.Blueprint:
     ), rrb.TimePanel(timeline="sim_time", state="collapsed"), collapse_panels=True)
 
 
+def summary_tables(rows: pd.DataFrame) -> list[tuple[str, pd.DataFrame]]:
+    """For a sweep's report: Table 2 as the median over seeds, beside the paper's
+    (``rows``: one group's summary rows, with ``quantity`` and ``median``)."""
+    median = rows.set_index("quantity")["median"]
+    names = [f"sigma/{v}/{u}" for v in SEQUENCES for u in DRIVERS]
+    if not set(names) <= set(median.index):
+        return []
+    table = pd.DataFrame(index=list(SEQUENCES))
+    for u in DRIVERS:
+        table[f"{u}'s HMM: ours (median)"] = [float(median[f"sigma/{v}/{u}"])
+                                              for v in SEQUENCES]
+        table[f"{u}'s HMM: paper"] = PAPER_TABLE2[u]
+    table.index.name = "compared drive"
+    return [("Table 2, sigma of each drive (rows) under each driver's HMM: the median "
+             "over the seeds beside the paper's", table)]
+
+
 # ------------------------------------------------------------------ the study
 def run(study: DrivingStudy, ctx: RunContext) -> None:
     drives = {}

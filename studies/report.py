@@ -20,6 +20,7 @@ from hmmskill.io.atomic import write_text
 from hmmskill.io.figures import save_figure
 from hmmskill.io.results import value_column
 
+from .config import study_modules
 from .runfolder import safe_name
 from .summary import (
     CONFIDENCE,
@@ -87,6 +88,15 @@ def _summary_table(rows: pd.DataFrame, with_paper: bool) -> list[str]:
     return lines + [""]
 
 
+def _frame_table(table: pd.DataFrame) -> list[str]:
+    """A small table (a study's ``summary_tables``) as markdown, its index first."""
+    lines = [_row([table.index.name or "", *table.columns]),
+             "|" + "---|" * (len(table.columns) + 1)]
+    lines += [_row([index, *map(float, values)]) for index, values in
+              zip(table.index, table.to_numpy())]
+    return lines + [""]
+
+
 def _summary_section(runs: list[Run], summary: pd.DataFrame,
                      figures: dict[str, list[Path]], sweep_dir: Path) -> list[str]:
     complete = [r for r in runs if r.complete]
@@ -113,6 +123,9 @@ def _summary_section(runs: list[Run], summary: pd.DataFrame,
             seeds = sorted({r.seed for r in complete if r.study == s and r.group == group})
             lines += [f"#### `{group}`: {len(seeds)} seeds "
                       f"({', '.join(map(str, seeds))})", ""]
+            hook = getattr(study_modules().get(study), "summary_tables", None)
+            for title, table in hook(rows) if hook else ():
+                lines += [f"{title}:", ""] + _frame_table(table)
             paper = (rows["paper"] != "") | rows["quantity"].map(is_binary)
             if paper.any():
                 lines += ["Beside the paper, and findings:", ""]

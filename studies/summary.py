@@ -58,8 +58,8 @@ def is_binary(quantity: str) -> bool:
 
 
 def has_interval(quantity: str) -> bool:
-    return not is_binary(quantity) and any(fnmatch.fnmatchcase(quantity, p)
-                                           for p in WITH_INTERVAL)
+    return (not is_binary(quantity) and not quantity.endswith(("/ci_low", "/ci_high"))
+            and any(fnmatch.fnmatchcase(quantity, p) for p in WITH_INTERVAL))
 
 
 @dataclass(frozen=True)

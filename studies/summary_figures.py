@@ -71,12 +71,19 @@ def _distinct_overrides(overrides: list[tuple[str, ...]]) -> list[str]:
 
 
 def spread_figure(long: pd.DataFrame, study: str, overrides_of: dict[str, tuple]):
-    """Each quantity the paper printed a value for: ours per seed, box and points.
+    """The study's headline quantities (``is_headline``: beside a paper value, a finding,
+    a top-level sigma or AUC) across seeds: a box and points per group, a finding as
+    the share of runs where it holds (k/n bars). Quantities that are the same in every
+    run (sigma 1 by definition, a setting) are left out and counted in the title.
 
     ``overrides_of`` maps a group to its overrides. A numeric paper value is a red line;
     a worded one ("close to 1") is in the title. None if the study has no such quantity.
     """
-    data = long[(long["study"] == study) & (long["paper"] != "")]
+    data = long[long["study"] == study]
+    data = data[[is_headline(q, p) for q, p in zip(data["quantity"], data["paper"])]]
+    varies = data.groupby("quantity")["value"].nunique() > 1
+    constant = [q for q, v in varies.items() if not v and not is_binary(q)]
+    data = data[~data["quantity"].isin(constant)]
     quantities = list(dict.fromkeys(data["quantity"]))[:MAX_PANELS]
     if not quantities:
         return None
@@ -89,19 +96,25 @@ def spread_figure(long: pd.DataFrame, study: str, overrides_of: dict[str, tuple]
         series = [rows.loc[rows["group"] == g, "value"].to_numpy(dtype=float)
                   for g in groups]
         positions = np.arange(len(groups))
-        ax.boxplot([s if s.size else [np.nan] for s in series], positions=positions,
-                   widths=0.5, showfliers=False, medianprops={"color": "tab:blue"})
-        for pos, s in zip(positions, series):
-            ax.plot(pos + rng.uniform(-0.12, 0.12, s.size), s, "o", ms=4, alpha=0.7,
-                    color="tab:blue")
-        paper = " | ".join(dict.fromkeys(rows["paper"]))
+        if is_binary(quantity):  # k of n runs: a bar of the share, its count on it
+            shares = [(s == 1).mean() if s.size else 0.0 for s in series]
+            ax.bar(positions, shares, 0.5, color="tab:blue", alpha=0.8)
+            for pos, s, share in zip(positions, series, shares):
+                ax.text(pos, min(share, 0.85) + 0.04, f"{int((s == 1).sum())}/{s.size}",
+                        ha="center", fontsize=8)
+            ax.set_ylim(0, 1.05)
+            ax.set_ylabel("share of runs where it holds", fontsize=6)
+        else:
+            ax.boxplot([s if s.size else [np.nan] for s in series], positions=positions,
+                       widths=0.5, showfliers=False, medianprops={"color": "tab:blue"})
+            for pos, s in zip(positions, series):
+                ax.plot(pos + rng.uniform(-0.12, 0.12, s.size), s, "o", ms=4, alpha=0.7,
+                        color="tab:blue")
+        paper = " | ".join(p for p in dict.fromkeys(rows["paper"]) if p)
         number = paper_number(paper)
-        extra = f"paper: {paper}"
-        if number is not None:
+        extra = f"paper: {paper}" if paper else ""
+        if number is not None and not is_binary(quantity):
             ax.axhline(number, color="tab:red", ls="--", lw=1.2, label="paper")
-        if is_binary(quantity):
-            held = [f"{int((s == 1).sum())}/{s.size}" for s in series]
-            extra = (extra + "; " if extra else "") + "holds " + ", ".join(held)
         ax.set_title(_title(quantity, extra), fontsize=8)
         ax.set_xticks(positions, labels if len(groups) > 1 else [""], fontsize=6,
                       rotation=30 if len(groups) > 2 else 0, ha="right" if len(groups) > 2
@@ -111,9 +124,10 @@ def spread_figure(long: pd.DataFrame, study: str, overrides_of: dict[str, tuple]
                plt.Line2D([], [], color="tab:blue", marker="o", ls="", label="ours, one seed")]
     fig.legend(handles=handles, loc="upper right", fontsize=8)
     n_runs = data.groupby("group")["run"].nunique()
+    dropped = f"; {len(constant)} quantities the same in every run not drawn" if constant else ""
     fig.suptitle(f"{study}: ours across seeds beside the paper "
-                 f"({', '.join(str(n) for n in n_runs.reindex(groups))} runs per group)",
-                 y=1.0)
+                 f"({', '.join(str(n) for n in n_runs.reindex(groups))} runs per group"
+                 f"{dropped})", y=1.0)
     fig.tight_layout()
     return fig
 

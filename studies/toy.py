@@ -20,6 +20,7 @@ from hmmskill.io.progress import progress
 from hmmskill.monitor import subsequence_scores
 from hmmskill.similarity import (
     bootstrap_similarity,
+    bootstrap_symmetric_similarity,
     stochastic_similarity,
     symmetric_similarity,
 )
@@ -172,16 +173,18 @@ def _stochastic_similarity(study: ToyStudy, ctx: RunContext) -> None:
         low, high, _ = bootstrap_similarity(hmm, pieces["system"], pieces[name],
                                             n_boot=study.n_boot, block=study.bootstrap_block,
                                             random_state=ctx.seed_for(f"boot/{name}"))
-        sigmas[name] = sigma
+        sigmas[name] = (sigma, low, high)
         ctx.results.add(f"sigma/{name}", sigma, paper=paper_order.get(name, ""),
                         note=f"95% bootstrap CI [{low:.3f}, {high:.3f}] (blocks of "
                              f"{block_text(study.bootstrap_block)} subsequences)" +
                              ("; fresh runs of the true system: the method's noise floor"
                               if name == "system_fresh" else ""))
+        ctx.results.add(f"sigma/{name}/ci_low", low, note="95% bootstrap")
+        ctx.results.add(f"sigma/{name}/ci_high", high, note="95% bootstrap")
         window_loglik, centres = subsequence_scores(hmm, symbols[name][0], study.subsequence,
                                                     encoder.effective_hop, study.encoder.window)
         ctx.recording.series(f"hmm/window_loglik/{name}", window_loglik, steps=centres)
-    ordered = sigmas["model2"] > sigmas["model3"] > sigmas["model1"]
+    ordered = sigmas["model2"][0] > sigmas["model3"][0] > sigmas["model1"][0]
     ctx.results.add("sigma/order_model2>model3>model1", int(ordered),
                     paper="expected (section 2.1)",
                     note="1 if the expected ordering came out; a model whose output is a "
@@ -192,12 +195,19 @@ def _stochastic_similarity(study: ToyStudy, ctx: RunContext) -> None:
     for name in ("system_fresh", *MODELS):
         own = train_hmm(study.hmm, encoder.n_symbols_, pieces[name], ctx.seed_for("hmm"),
                         what=f"of {name}")
-        symmetric[name] = symmetric_similarity(hmm, own, pieces["system"], pieces[name])
-        ctx.results.add(f"symmetric/{name}", symmetric[name],
+        value = symmetric_similarity(hmm, own, pieces["system"], pieces[name])
+        low, high, _ = bootstrap_symmetric_similarity(
+            hmm, own, pieces["system"], pieces[name], n_boot=study.n_boot,
+            block=study.bootstrap_block, random_state=ctx.seed_for(f"boot/symmetric/{name}"))
+        symmetric[name] = (value, low, high)
+        ctx.results.add(f"symmetric/{name}", value,
                         note="sqrt(P_VU P_UV / (P_UU P_VV)), an HMM trained on each side "
                              "(the authors' later journal form): about 1 for alike processes, "
-                             "lower when each HMM prefers its own data")
-    ordered = symmetric["model2"] > symmetric["model3"] > symmetric["model1"]
+                             "lower when each HMM prefers its own data; 95% bootstrap CI "
+                             f"[{low:.3f}, {high:.3f}]")
+        ctx.results.add(f"symmetric/{name}/ci_low", low, note="95% bootstrap")
+        ctx.results.add(f"symmetric/{name}/ci_high", high, note="95% bootstrap")
+    ordered = symmetric["model2"][0] > symmetric["model3"][0] > symmetric["model1"][0]
     ctx.results.add("symmetric/order_model2>model3>model1", int(ordered),
                     paper="expected (section 2.1)", note="1 if the expected ordering came out")
     ctx.results.add("symbols/system", sum(len(s) for s in symbols["system"]),
@@ -206,16 +216,20 @@ def _stochastic_similarity(study: ToyStudy, ctx: RunContext) -> None:
     _sigma_figure(sigmas, symmetric, ctx)
 
 
-def _sigma_figure(sigmas: dict[str, float], symmetric: dict[str, float],
+def _sigma_figure(sigmas: dict[str, tuple], symmetric: dict[str, tuple],
                   ctx: RunContext) -> None:
+    """Both forms per process, (value, low, high) each, with their 95% intervals."""
     fig, ax = plt.subplots(figsize=(6, 3.4))
     names = list(sigmas)
     pos = np.arange(len(names))
-    ax.bar(pos - 0.2, [sigmas[n] for n in names], 0.4, label="Eq. 7 (one HMM)")
-    ax.bar(pos + 0.2, [symmetric[n] for n in names], 0.4, label="symmetric (two HMMs)")
+    for values, shift, label in ((sigmas, -0.2, "Eq. 7 (one HMM)"),
+                                 (symmetric, 0.2, "symmetric (two HMMs)")):
+        v = np.array([values[n] for n in names])
+        ax.bar(pos + shift, v[:, 0], 0.4, yerr=np.abs(v[:, 1:] - v[:, :1]).T, capsize=3,
+               label=label)
     ax.axhline(1.0, color="k", lw=0.6)
     ax.set_xticks(pos, names)
-    ax.set_ylabel("similarity to the true system")
+    ax.set_ylabel("similarity to the true system\n(95% bootstrap CI)")
     ax.set_title("Stochastic similarity under a random input (the paper's argument)")
     ax.legend(fontsize=8)
     ctx.save_figure(fig, "fig1b_sigma.png")

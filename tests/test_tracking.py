@@ -124,8 +124,9 @@ def test_summary_has_a_row_per_group_and_quantity(sweep):
 def test_sigma_rows_get_a_t_interval_of_the_mean(sweep):
     summary = pd.read_csv(sweep / "summary.csv", keep_default_na=False,
                           dtype={"paper": str, "holds": str})
-    sigma = summary["quantity"].str.match(r"(sigma|symmetric)/") & (summary["holds"] == "")
-    assert sigma.sum() == 8
+    sigma = (summary["quantity"].str.match(r"(sigma|symmetric)/") & (summary["holds"] == "")
+             & ~summary["quantity"].str.endswith(("/ci_low", "/ci_high")))
+    assert sigma.sum() == 8  # a run's own interval bounds get no interval of their mean
     low = pd.to_numeric(summary["t95_low"])
     high = pd.to_numeric(summary["t95_high"])
     assert ((low[sigma] <= summary["mean"][sigma]) & (summary["mean"][sigma] <= high[sigma])).all()

@@ -76,11 +76,18 @@ def ranking_plot(scores: np.ndarray, title: str, ylabel: str, labels=None):
         for name in dict.fromkeys(labels):
             sel = labels == name
             ax.plot(numbers[sel], scores[sel], "o", ms=4, label=name)
-        ax.legend(fontsize=8)
+        ax.legend(fontsize=8, loc="best", framealpha=0.9)
     best, worst = int(np.argmax(scores)), int(np.argmin(scores))
-    ax.margins(x=0.03, y=0.12)  # room for the labels at the extremes
-    for idx, word in ((best, "best"), (worst, "worst")):
-        label_point(ax, f"{word}: No. {idx + 1}", (numbers[idx], scores[idx]), arrow=True)
+    # Margins above and below the data hold the two labels, so they cover no point.
+    ax.margins(x=0.03, y=0.3)
+    x_limits = ax.get_xlim()
+    for idx, word, height in ((best, "best", 0.94), (worst, "worst", 0.06)):
+        x = numbers[idx]
+        where = (x - x_limits[0]) / (x_limits[1] - x_limits[0])
+        ax.annotate(f"{word}: No. {idx + 1}", (x, scores[idx]), xytext=(x, height),
+                    textcoords=("data", "axes fraction"), fontsize=8,
+                    ha="left" if where < 0.2 else "right" if where > 0.8 else "center",
+                    va="center", arrowprops={"arrowstyle": "->", "lw": 0.8})
     ax.set_xlabel("trajectory number")
     ax.set_ylabel(ylabel)
     ax.set_title(title)
