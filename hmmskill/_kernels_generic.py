@@ -167,6 +167,9 @@ def _loglik_range(sym, Bt, pi, A, starts, lengths, lo, hi, out):
     restore_fpenv(fpenv)
 
 
+# The entry points below repeat the generated modules' (``_kernels_numba._TEMPLATE``)
+# on purpose: ``_kernels_numba`` calls either kind of module by these names, and numba
+# compiles each module's loops against its own ``_forward`` and ``_backward``.
 @njit(cache=True)
 def loglik_serial(sym, Bt, pi, A, starts, lengths):
     out = np.empty(starts.size)

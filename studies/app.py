@@ -163,7 +163,7 @@ def _run(cfg: DictConfig, output_dir: Path) -> None:
     started = time.perf_counter()
     with Recording(output_dir / "recording.rrd", "hmmskill",
                    recording_id=f"{study.name}-{scale.name}-seed{cfg.seed}",
-                   blueprint=module.blueprint()) as recording:
+                   blueprint=module.blueprint(study)) as recording:
         ctx = RunContext(output_dir, cfg.seed, scale.name,
                          ArrayCache(cfg.cache_dir, enabled=cfg.use_cache), recording,
                          results=ResultTable(getattr(module, "VALUE_COLUMN", "reproduced")))

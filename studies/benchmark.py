@@ -168,7 +168,7 @@ SIMULATOR_BENCHMARKS: tuple[Callable[[BenchmarkStudy, RunContext], list[Timing]]
     _driving_speed, _sm2_speed)
 
 
-def blueprint() -> rrb.Blueprint:
+def blueprint(study=None) -> rrb.Blueprint:
     return rrb.Blueprint(rrb.TimeSeriesView(origin="benchmark", name="median seconds"),
                          rrb.TimePanel(timeline="step", state="collapsed"), collapse_panels=True)
 

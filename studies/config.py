@@ -262,7 +262,8 @@ _NOT_STUDIES = {"__main__", "app", "config", "report", "runfolder", "summary",
 
 
 def study_modules() -> dict[str, ModuleType]:
-    """Every study: a module of this package with ``SCHEMA``, ``blueprint`` and ``run``.
+    """Every study: a module of this package with ``SCHEMA``, ``blueprint(study)`` (the
+    recording's layout, which may follow the study's settings) and ``run``.
 
     The study's name is its schema's ``name`` default, which is also the name of its
     ``conf/study/NAME.yaml``.

@@ -91,7 +91,7 @@ def _plot(origin: str, name: str, **kwargs) -> rrb.TimeSeriesView:
         rrb.Corner2D.LeftTop), **kwargs)
 
 
-def blueprint() -> rrb.Blueprint:
+def blueprint(study=None) -> rrb.Blueprint:
     """A view per drive that follows its car, the driver's view along Stan's drive, and
     the signals in tabs of two plots each, on the ``sim_time`` timeline."""
     follow = [rrb.Spatial3DView(origin=f"world/{name}", name=f"{name}: following the car",

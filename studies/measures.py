@@ -189,7 +189,7 @@ class Family:
         return np.abs(np.asarray(self.levels, dtype=float) - self.levels[0])
 
 
-def blueprint() -> rrb.Blueprint:
+def blueprint(study=None) -> rrb.Blueprint:
     return rrb.Blueprint(rrb.TimeSeriesView(origin="measures",
                                             name="each measure against the level"),
                          rrb.TimePanel(timeline="step", state="collapsed"), collapse_panels=True)

@@ -94,7 +94,7 @@ class ModelSelectionStudy(DrivingSettings):
 SCHEMA = ModelSelectionStudy
 
 
-def blueprint() -> rrb.Blueprint:
+def blueprint(study=None) -> rrb.Blueprint:
     return rrb.Blueprint(rrb.TimeSeriesView(origin="selection", name="candidates"),
                          rrb.TimePanel(timeline="step", state="collapsed"), collapse_panels=True)
 

@@ -86,7 +86,7 @@ SCHEMA = RankStudy
 VALUE_COLUMN = "value"  # a user's own data: nothing is reproduced
 
 
-def blueprint() -> rrb.Blueprint:
+def blueprint(study=None) -> rrb.Blueprint:
     legend = rrb.PlotLegend(rrb.Corner2D.LeftTop)
     return rrb.Blueprint(rrb.Vertical(
         rrb.TimeSeriesView(origin="data", name="best and worst operations",

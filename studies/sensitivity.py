@@ -117,7 +117,7 @@ class World:
                 "training_fraction": 1.0, "init": 0}
 
 
-def blueprint() -> rrb.Blueprint:
+def blueprint(study=None) -> rrb.Blueprint:
     # every series here is over iterations: the time panel selects that timeline
     return rrb.Blueprint(rrb.TimeSeriesView(
         origin="hmm/training", name="HMM training at the paper's setting (log P per iteration)",

@@ -78,7 +78,7 @@ class ToyStudy:
 SCHEMA = ToyStudy
 
 
-def blueprint() -> rrb.Blueprint:
+def blueprint(study=None) -> rrb.Blueprint:
     """Figure 1, the stochastic run with the diverging model 1 in a view of its own (on
     one axis it flattens every other series to a line), the scores and the training."""
     legend = rrb.PlotLegend(rrb.Corner2D.LeftTop)

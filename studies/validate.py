@@ -173,15 +173,26 @@ SCHEMA = ValidateStudy
 VALUE_COLUMN = "value"  # a user's own data: nothing is reproduced
 
 
-def blueprint() -> rrb.Blueprint:
+def blueprint(study: ValidateStudy | None = None) -> rrb.Blueprint:
+    """A tab per set (its trajectories over their window scores), the training below;
+    without the study's settings, one tab for every set."""
     legend = rrb.PlotLegend(rrb.Corner2D.LeftTop)
+    names = [None] if study is None else [SOURCE, *study.data.compare]
+
+    def tab(name):
+        part = "" if name is None else f"/{entity_name(name)}"
+        return rrb.Vertical(
+            rrb.TimeSeriesView(origin=f"data{part}", name="trajectories",
+                               plot_legend=legend),
+            rrb.TimeSeriesView(origin=f"hmm/window_loglik{part}",
+                               name="log P(window | earlier windows)", plot_legend=legend),
+            name=name or "every set")
+
     return rrb.Blueprint(rrb.Vertical(
-        rrb.TimeSeriesView(origin="data", name="trajectories", plot_legend=legend),
-        rrb.TimeSeriesView(origin="hmm/window_loglik",
-                           name="log P(window | earlier windows)", plot_legend=legend),
+        rrb.Tabs(*[tab(name) for name in names]),
         rrb.BarChartView(origin="hmm/training/loglik",
                          name="HMM training: rise in log P per iteration"),
-        row_shares=[2, 2, 1],
+        row_shares=[4, 1],
     ), rrb.TimePanel(timeline="sample", state="collapsed"), collapse_panels=True)
 
 

@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 import rerun as rr
 import rerun.blueprint as rrb
-from test_byod import run_inprocess
+from hydra import compose, initialize_config_dir
+from test_byod import FAST, ROOT, run_inprocess
 
 from hmmskill.examples import write_examples
 from hmmskill.io.recording import (
@@ -20,7 +21,8 @@ from hmmskill.io.recording import (
     selected_timeline,
     series_off_timeline,
 )
-from studies.config import study_modules
+from studies.app import resolve
+from studies.config import register, study_modules
 
 STUDIES = {
     "toy": [],
@@ -50,12 +52,17 @@ def test_every_logged_entity_is_in_a_view_that_draws_it(workdir, study):
     path = run / "recording.rrd"
     entities = logged_entities(path)
     assert len(entities) >= 3
-    blueprint = study_modules()[study].blueprint()
-    assert entities_outside_views(path, blueprint) == []
-    # every time series is on the timeline the blueprint opens the viewer at, so no
-    # view is empty there (curves over iterations or ranks are static bar charts)
-    assert selected_timeline(blueprint) is not None
-    assert series_off_timeline(path, blueprint) == []
+    register()
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        settings, _ = resolve(compose(config_name="config",
+                                      overrides=[f"study={study}", *FAST, *STUDIES[study]]))
+    module = study_modules()[study]
+    for blueprint in (module.blueprint(settings), module.blueprint()):  # run's, generic
+        assert entities_outside_views(path, blueprint) == []
+        # every time series is on the timeline the blueprint opens the viewer at, so no
+        # view is empty there (curves over iterations or ranks are static bar charts)
+        assert selected_timeline(blueprint) is not None
+        assert series_off_timeline(path, blueprint) == []
     if study == "toy":
         check_toy_windows_beside_samples(path)
 

@@ -29,7 +29,7 @@ def _plot(origin: str, name: str) -> rrb.TimeSeriesView:
                               plot_legend=rrb.PlotLegend(rrb.Corner2D.LeftTop))
 
 
-def blueprint() -> rrb.Blueprint:
+def blueprint(study=None) -> rrb.Blueprint:
     """Three tabs: the operations (the arms and their signals, on ``step``), training and
     ranking (static bar charts: they are not on the operations' time), correction."""
     return rrb.Blueprint(rrb.Tabs(
