@@ -156,12 +156,12 @@ def run(study: DrivingStudy, ctx: RunContext) -> None:
              {n: sum(len(p) for p in pieces[n]) for n in DRIVERS})
 
     table = similarity_matrix({d: hmms[d] for d in DRIVERS}, pieces)
-    _report_table2(study, table, hmms, pieces, ctx)
+    intervals = _report_table2(study, table, hmms, pieces, ctx)
     _report_drives(study, drives, models, symbols, encoder, ctx)
     _checks(table, ctx)
     ctx.save_figure(similarity_heatmap(
         table, "Table 2: sigma of each drive (rows) under each driver's HMM (columns)",
-        paper=PAPER_TABLE2), "table2_heatmap.png")
+        paper=PAPER_TABLE2, intervals=intervals), "table2_heatmap.png")
     for number, name in ((6, "oliver"), (7, "stan")):
         _command_figure(number, name, drives, study.figure_seconds, ctx)
     if study.render_view:
@@ -170,7 +170,10 @@ def run(study: DrivingStudy, ctx: RunContext) -> None:
     _record(study, drives, symbols, encoder, hmms, ctx)
 
 
-def _report_table2(study, table, hmms, pieces, ctx: RunContext) -> None:
+def _report_table2(study, table, hmms, pieces, ctx: RunContext) -> dict[tuple, tuple]:
+    """Table 2's rows (each sigma with its bootstrap interval) and the symmetric forms;
+    returns the intervals by (compared drive, HMM)."""
+    intervals = {}
     for hmm_name in DRIVERS:
         for seq in SEQUENCES:
             low, high, _ = bootstrap_similarity(
@@ -182,6 +185,9 @@ def _report_table2(study, table, hmms, pieces, ctx: RunContext) -> None:
                             note=f"95% bootstrap CI [{low:.3f}, {high:.3f}] (resampling "
                                  f"{study.subsequence}-symbol subsequences in blocks of "
                                  f"{block_text(study.bootstrap_block)}, HMM fixed)")
+            ctx.results.add(f"sigma/{seq}/{hmm_name}/ci_low", low, note="95% bootstrap")
+            ctx.results.add(f"sigma/{seq}/{hmm_name}/ci_high", high, note="95% bootstrap")
+            intervals[seq, hmm_name] = (low, high)
     symmetric = {}
     for a, b in (("oliver", "oliver_model"), ("stan", "stan_model"), ("oliver", "stan"),
                  ("oliver_model", "stan_model")):
@@ -192,6 +198,7 @@ def _report_table2(study, table, hmms, pieces, ctx: RunContext) -> None:
                     int(symmetric["stan", "stan_model"] > symmetric["oliver", "oliver_model"]),
                     paper=1, note="the third finding by the symmetric sigma: "
                                   "symmetric(Stan, his model) > symmetric(Oliver, his model)")
+    return intervals
 
 
 def _report_drives(study, drives, models, symbols, encoder, ctx: RunContext) -> None:

@@ -71,6 +71,9 @@ def test_table2_has_unit_diagonal_and_smaller_cross_terms(smoke_run):
             assert f"sigma/{seq}/{hmm}" in rows.index
             assert rows.loc[f"sigma/{seq}/{hmm}", "paper"] != ""
             assert "bootstrap CI" in rows.loc[f"sigma/{seq}/{hmm}", "note"]
+            low, high = (value(f"sigma/{seq}/{hmm}/ci_{end}") for end in ("low", "high"))
+            assert f"[{low:.3f}, {high:.3f}]" in rows.loc[f"sigma/{seq}/{hmm}", "note"]
+            assert low <= value(f"sigma/{seq}/{hmm}") <= high
     assert float(rows.loc["sigma/oliver_model/oliver", "paper"]) == 0.487
     for q in ("symbols/oliver", "rms/stan_model/delta", "offroad/oliver_model",
               "symmetric/oliver/stan", "finding/styles_far_apart"):

@@ -41,9 +41,11 @@ def label_point(ax: plt.Axes, text: str, xy, arrow: bool = False, fontsize: floa
                        arrowprops={"arrowstyle": "->", "lw": 0.8} if arrow else None)
 
 
-def similarity_heatmap(table: pd.DataFrame, title: str, paper: pd.DataFrame | None = None):
+def similarity_heatmap(table: pd.DataFrame, title: str, paper: pd.DataFrame | None = None,
+                       intervals: dict | None = None):
     """Annotated heatmap of a sigma table (rows compared, columns HMMs), paper beside it
-    (then the two panels are titled ``reproduced`` and ``paper``)."""
+    (then the two panels are titled ``reproduced`` and ``paper``). ``intervals``: (low,
+    high) by (row, column), written under our value in its cell."""
     panels = ([("reproduced", table), ("paper", paper)] if paper is not None
               else [("", table)])
     fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.8),
@@ -55,7 +57,11 @@ def similarity_heatmap(table: pd.DataFrame, title: str, paper: pd.DataFrame | No
         ax.set_xlabel("HMM trained on")
         ax.set_yticks(range(data.shape[0]), list(data.index))
         for (i, j), v in np.ndenumerate(values):
-            ax.text(j, i, f"{v:.3f}", ha="center", va="center",
+            text = f"{v:.3f}"
+            interval = (intervals or {}).get((data.index[i], data.columns[j]))
+            if interval is not None and data is table:
+                text += f"\n[{interval[0]:.2f}, {interval[1]:.2f}]"
+            ax.text(j, i, text, ha="center", va="center", fontsize=8 if intervals else 10,
                     color="black" if v > 0.6 else "white")
         ax.set_title(label)
     fig.colorbar(im, ax=axes[0].tolist(), shrink=0.8, label="sigma")
