@@ -25,6 +25,7 @@ import rerun.blueprint as rrb
 
 from hmmskill.io.figures import similarity_heatmap
 from hmmskill.io.progress import progress
+from hmmskill.io.recording import series_view
 from hmmskill.monitor import subsequence_scores, window_end_samples
 from hmmskill.similarity import (
     bootstrap_similarity,
@@ -85,12 +86,6 @@ COLOURS = {"oliver": (200, 60, 60), "oliver_model": (240, 150, 130),
            "stan": (60, 120, 200), "stan_model": (130, 190, 240)}
 
 
-def _plot(origin: str, name: str, **kwargs) -> rrb.TimeSeriesView:
-    """A time-series view with its legend in a corner, out of the data's middle."""
-    return rrb.TimeSeriesView(origin=origin, name=name, plot_legend=rrb.PlotLegend(
-        rrb.Corner2D.LeftTop), **kwargs)
-
-
 def blueprint(study=None) -> rrb.Blueprint:
     """A view per drive that follows its car, the driver's view along Stan's drive, and
     the signals in tabs of two plots each, on the ``sim_time`` timeline."""
@@ -105,14 +100,14 @@ def blueprint(study=None) -> rrb.Blueprint:
             row_shares=[3, 2],
         ),
         rrb.Tabs(
-            rrb.Vertical(_plot("signals/delta", "steering delta (rad)"),
-                         _plot("signals/pedal", "pedal P (N)"), name="commands"),
-            rrb.Vertical(_plot("signals", "forward v_eta and lateral v_xi speed (m/s)",
+            rrb.Vertical(series_view("signals/delta", "steering delta (rad)"),
+                         series_view("signals/pedal", "pedal P (N)"), name="commands"),
+            rrb.Vertical(series_view("signals", "forward v_eta and lateral v_xi speed (m/s)",
                                contents=["signals/v_eta/**", "signals/v_xi/**"]),
-                         _plot("signals/omega", "yaw rate omega (rad/s)"), name="motion"),
-            rrb.Vertical(_plot("hmm/window_loglik",
+                         series_view("signals/omega", "yaw rate omega (rad/s)"), name="motion"),
+            rrb.Vertical(series_view("hmm/window_loglik",
                                "log P per symbol under each driver's HMM"),
-                         _plot("hmm/symbols", "symbols"), name="HMM scores"),
+                         series_view("hmm/symbols", "symbols"), name="HMM scores"),
             rrb.Grid(*[rrb.BarChartView(origin=f"hmm/training/{name}",
                                         name=f"{name}: HMM training, rise per iteration")
                        for name in SEQUENCES], name="HMM training"),

@@ -22,6 +22,7 @@ import pandas as pd
 import rerun.blueprint as rrb
 
 from hmmskill.io.figures import ranking_plot
+from hmmskill.io.recording import series_view
 from hmmskill.io.trajectories import Trajectory, TrajectoryError
 from hmmskill.metrics import free_parameters, roc_auc
 
@@ -87,12 +88,9 @@ VALUE_COLUMN = "value"  # a user's own data: nothing is reproduced
 
 
 def blueprint(study=None) -> rrb.Blueprint:
-    legend = rrb.PlotLegend(rrb.Corner2D.LeftTop)
     return rrb.Blueprint(rrb.Vertical(
-        rrb.TimeSeriesView(origin="data", name="best and worst operations",
-                           plot_legend=legend),
-        rrb.TimeSeriesView(origin="hmm/window_loglik",
-                           name="log P(window | earlier windows)", plot_legend=legend),
+        series_view("data", "best and worst operations"),
+        series_view("hmm/window_loglik", "log P(window | earlier windows)"),
         rrb.Horizontal(*[rrb.BarChartView(origin=f"hmm/{what}", name=name) for what, name in (
             ("training/loglik", "HMM training: rise in log P per iteration"),
             ("iteration_score/best", "best operation: rise in its score per iteration"),

@@ -113,6 +113,7 @@ def _summary_section(runs: list[Run], summary: pd.DataFrame,
     if incomplete:
         lines += ["**Incomplete runs, left out:** " + ", ".join(
             f"`{r.folder.name}`" for r in incomplete), ""]
+    modules = study_modules()
     for study in dict.fromkeys(summary["study"]):
         lines += [f"### {study}", ""]
         for fig in figures.get(study, []):
@@ -123,7 +124,7 @@ def _summary_section(runs: list[Run], summary: pd.DataFrame,
             seeds = sorted({r.seed for r in complete if r.study == s and r.group == group})
             lines += [f"#### `{group}`: {len(seeds)} seeds "
                       f"({', '.join(map(str, seeds))})", ""]
-            hook = getattr(study_modules().get(study), "summary_tables", None)
+            hook = getattr(modules.get(study), "summary_tables", None)
             for title, table in hook(rows) if hook else ():
                 lines += [f"{title}:", ""] + _frame_table(table)
             paper = (rows["paper"] != "") | rows["quantity"].map(is_binary)

@@ -80,9 +80,9 @@ def job_folder(num, study, overrides) -> str:
     beside long data paths. Bounded as ``safe_name``; where a value was shortened, a
     hash of the full overrides keeps two jobs whose short forms agree apart."""
     named = [o for o in overrides if o.lstrip("+~").partition("=")[0] not in UNNAMED_KEYS]
-    shown = sorted(short_override(o) for o in named)
-    name = safe_name(num, study, ",".join(f"{k}={v}" if v else k for k, v in shown))
-    if all(short_override(o)[1] == o.lstrip("+~").partition("=")[2] for o in named):
+    short = [short_override(o) for o in named]
+    name = safe_name(num, study, ",".join(f"{k}={v}" if v else k for k, v in sorted(short)))
+    if all(v == o.lstrip("+~").partition("=")[2] for (_, v), o in zip(short, named)):
         return name
     digest = hashlib.sha256(",".join(sorted(named)).encode()).hexdigest()[:8]
     return f"{name[:MAX_NAME - 9]}~{digest}"

@@ -17,6 +17,7 @@ import numpy as np
 import rerun.blueprint as rrb
 
 from hmmskill.io.progress import progress
+from hmmskill.io.recording import series_view
 from hmmskill.monitor import subsequence_scores
 from hmmskill.similarity import (
     bootstrap_similarity,
@@ -81,22 +82,17 @@ SCHEMA = ToyStudy
 def blueprint(study=None) -> rrb.Blueprint:
     """Figure 1, the stochastic run with the diverging model 1 in a view of its own (on
     one axis it flattens every other series to a line), the scores and the training."""
-    legend = rrb.PlotLegend(rrb.Corner2D.LeftTop)
     return rrb.Blueprint(rrb.Vertical(
-        rrb.TimeSeriesView(origin="signals/fig1", name="Figure 1: Eq. 5 input",
-                           plot_legend=legend),
+        series_view("signals/fig1", "Figure 1: Eq. 5 input"),
         rrb.Horizontal(
-            rrb.TimeSeriesView(origin="signals/stochastic",
-                               contents=["+ $origin/**", "- $origin/model1"],
-                               name="stochastic input, run 0", plot_legend=legend),
+            series_view("signals/stochastic", "stochastic input, run 0",
+                        contents=["+ $origin/**", "- $origin/model1"]),
             rrb.TimeSeriesView(origin="signals/stochastic/model1",
                                name="model 1 on it: diverges (its own axis)"),
             column_shares=[3, 2]),
         rrb.Horizontal(rrb.BarChartView(origin="hmm/training/loglik",
                                         name="HMM training: rise in log P per iteration"),
-                       rrb.TimeSeriesView(origin="hmm/window_loglik",
-                                          name="log P per window, run 0",
-                                          plot_legend=legend)),
+                       series_view("hmm/window_loglik", "log P per window, run 0")),
     ), rrb.TimePanel(timeline="step", state="collapsed"), collapse_panels=True)
 
 

@@ -27,6 +27,7 @@ import rerun.blueprint as rrb
 from hmmskill.io.atomic import atomic_path
 from hmmskill.io.figures import similarity_heatmap
 from hmmskill.io.progress import progress
+from hmmskill.io.recording import series_view
 from hmmskill.io.trajectories import (
     OUTLIER_RATIO,
     Trajectory,
@@ -176,16 +177,13 @@ VALUE_COLUMN = "value"  # a user's own data: nothing is reproduced
 def blueprint(study: ValidateStudy | None = None) -> rrb.Blueprint:
     """A tab per set (its trajectories over their window scores), the training below;
     without the study's settings, one tab for every set."""
-    legend = rrb.PlotLegend(rrb.Corner2D.LeftTop)
     names = [None] if study is None else [SOURCE, *study.data.compare]
 
     def tab(name):
         part = "" if name is None else f"/{entity_name(name)}"
         return rrb.Vertical(
-            rrb.TimeSeriesView(origin=f"data{part}", name="trajectories",
-                               plot_legend=legend),
-            rrb.TimeSeriesView(origin=f"hmm/window_loglik{part}",
-                               name="log P(window | earlier windows)", plot_legend=legend),
+            series_view(f"data{part}", "trajectories"),
+            series_view(f"hmm/window_loglik{part}", "log P(window | earlier windows)"),
             name=name or "every set")
 
     return rrb.Blueprint(rrb.Vertical(
@@ -389,9 +387,9 @@ def run(study: ValidateStudy, ctx: RunContext) -> None:
                                      (files[SOURCE], files[name]), name,
                                      f"boot/symmetric/{content[name]}")
     floor = _heldout(study, ctx, encoder.n_symbols_, pieces[SOURCE]) if study.heldout else {}
-    verdicts = {name: verdict(sigmas[name], symmetric.get(name), floor)
+    verdicts = {name: _judge(sigmas[name], symmetric.get(name), floor)
                 for name in study.data.compare}
-    for name, sentence in verdicts.items():
+    for name, (_, sentence) in verdicts.items():
         ctx.results.add(f"verdict/{name}", sentence, note=VERDICT_RULE)
         log.info("%s: %s", name, sentence)
     table = similarity_matrix(hmms, flat)
@@ -520,56 +518,58 @@ def verdict(sigma: tuple, symmetric: tuple | None, floor: dict[str, tuple]) -> s
     """One plain sentence on a compared set: ``sigma`` and ``symmetric`` are (value,
     low, high) of the two forms (``symmetric`` None where the set had too few symbols
     for an HMM of its own), ``floor`` the source's held-out ones (``_heldout``)."""
+    return _judge(sigma, symmetric, floor)[1]
+
+
+def _judge(sigma, symmetric, floor) -> tuple[str, str]:
+    """(the figure's short label, the sentence) of ``verdict``."""
     if "sigma" not in floor:
         both = "" if symmetric is None else f", symmetric {symmetric[0]:.3f}"
-        return (f"no held-out level to compare with (it needs 2 or more source "
-                f"trajectories and study.heldout): one-sided sigma {sigma[0]:.3f}{both}; "
-                "read them against 1 with care")
+        return "no noise floor", (
+            f"no held-out level to compare with (it needs 2 or more source "
+            f"trajectories and study.heldout): one-sided sigma {sigma[0]:.3f}{both}; "
+            "read them against 1 with care")
     one = sigma[2] >= floor["sigma"][1]
     if symmetric is None:
-        return (f"one-sided form only (too few symbols for an HMM of its own): it "
-                f"{'reaches' if one else 'falls below'} the source's held-out level, but "
-                "alone it can call a different style similar")
+        return "one-sided only", (
+            f"one-sided form only (too few symbols for an HMM of its own): it "
+            f"{'reaches' if one else 'falls below'} the source's held-out level, but "
+            "alone it can call a different style similar")
     both = symmetric[2] >= floor["symmetric"][1]
     if one and both:
-        return "indistinguishable from the source: both forms reach its held-out level"
+        return "similar", ("indistinguishable from the source: both forms reach its "
+                           "held-out level")
     if not one and not both:
-        return "differs from the source: both forms fall below its held-out level"
+        return "differs", "differs from the source: both forms fall below its held-out level"
     if one:
-        return ("the one-sided form says similar but the symmetric form disagrees: trust "
-                "the symmetric (differs from the source)")
-    return ("the symmetric form says similar but the one-sided form disagrees: trust the "
-            "symmetric (indistinguishable from the source)")
-
-
-#: A verdict's first words, as the figure's short label under each set.
-_SHORT_VERDICT = {"indistinguishable": "similar", "differs": "differs",
-                  "the one-sided": "trust symmetric:\ndiffers",
-                  "the symmetric": "trust symmetric:\nsimilar", "one-sided form only":
-                  "one-sided only", "no held-out": "no noise floor"}
+        return "trust symmetric:\ndiffers", (
+            "the one-sided form says similar but the symmetric form disagrees: trust the "
+            "symmetric (differs from the source)")
+    return "trust symmetric:\nsimilar", (
+        "the symmetric form says similar but the one-sided form disagrees: trust the "
+        "symmetric (indistinguishable from the source)")
 
 
 def _sigma_bars(sigmas: dict[str, tuple], symmetric: dict[str, tuple],
-                floor: dict[str, tuple], verdicts: dict[str, str], confidence: float):
+                floor: dict[str, tuple], verdicts: dict[str, tuple], confidence: float):
     """Both forms of sigma per set with their intervals, the source's held-out level of
     each as a band, and each set's verdict under its name."""
     names = list(sigmas)
     fig, ax = plt.subplots(figsize=(1.5 * len(names) + 3.0, 3.8))
     x = np.arange(len(names))
-    forms = (("one-sided sigma", sigmas, "tab:blue", -0.2),
-             ("symmetric sigma", symmetric, "tab:orange", 0.2))
-    for label, values, colour, shift in forms:
+    forms = (("one-sided sigma", sigmas, "sigma", "tab:blue", -0.2),
+             ("symmetric sigma", symmetric, "symmetric", "tab:orange", 0.2))
+    for label, values, form, colour, shift in forms:
         shown = [i for i, n in enumerate(names) if n in values]
         v = np.array([values[names[i]] for i in shown]).reshape(-1, 3)
         ax.bar(x[shown] + shift, v[:, 0], 0.38, yerr=np.abs(v[:, 1:] - v[:, :1]).T,
                capsize=3, color=colour, label=label)
-        band = floor.get("sigma" if values is sigmas else "symmetric")
+        band = floor.get(form)
         if band is not None:
             ax.axhspan(band[1], band[2], color=colour, alpha=0.15, lw=0,
                        label=f"source held-out, {label.split()[0]}")
     ax.axhline(1.0, color="k", lw=0.6)
-    short = {n: next((s for k, s in _SHORT_VERDICT.items() if v.startswith(k)), "")
-             for n, v in verdicts.items()}
+    short = {n: label for n, (label, _) in verdicts.items()}
     ax.set_xticks(x, [f"{n}\n{short.get(n, '(the source)')}" for n in names], fontsize=8)
     ax.set_ylabel(f"sigma, {100 * confidence:g}% bootstrap CI")
     ax.set_title("similarity to the source: both forms, and the source's own level")

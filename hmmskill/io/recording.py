@@ -99,6 +99,13 @@ class Recording:
             self._tmp.unlink(missing_ok=True)
 
 
+def series_view(origin: str, name: str, **kwargs) -> rrb.TimeSeriesView:
+    """A time-series view with its legend in the top-left corner, out of the middle of
+    the data (the studies' blueprints all use it)."""
+    return rrb.TimeSeriesView(origin=origin, name=name,
+                              plot_legend=rrb.PlotLegend(rrb.Corner2D.LeftTop), **kwargs)
+
+
 def read_row_counts(path: str | os.PathLike) -> dict[str, int]:
     """Rows per entity path in a recording (for tests and checks): its time-indexed
     rows, or, for an entity logged only as static, its static rows (a series' static

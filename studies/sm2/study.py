@@ -7,6 +7,8 @@ from __future__ import annotations
 import numpy as np
 import rerun.blueprint as rrb
 
+from hmmskill.io.recording import series_view
+
 from ..app import RunContext
 from .budget import parameter_budget
 from .correction import correction
@@ -23,12 +25,6 @@ from .sluggish import sluggish
 from .training import encode, train, training_results
 
 
-def _plot(origin: str, name: str) -> rrb.TimeSeriesView:
-    """A time-series view with its legend in a corner, out of the data's middle."""
-    return rrb.TimeSeriesView(origin=origin, name=name,
-                              plot_legend=rrb.PlotLegend(rrb.Corner2D.LeftTop))
-
-
 def blueprint(study=None) -> rrb.Blueprint:
     """Three tabs: the operations (the arms and their signals, on ``step``), training and
     ranking (static bar charts: they are not on the operations' time), correction."""
@@ -36,12 +32,12 @@ def blueprint(study=None) -> rrb.Blueprint:
         rrb.Horizontal(
             rrb.Spatial3DView(origin="world", name="SM^2: replay (centre), best, worst"),
             rrb.Tabs(
-                rrb.Vertical(_plot("signals/z", "Z position (m)"),
-                             _plot("signals/vz", "Z velocity (m/s)"), name="motion"),
-                rrb.Vertical(_plot("signals/joints", "joint angles of the replay (rad)"),
-                             _plot("hmm/symbol", "symbols"), name="joints, symbols"),
-                rrb.Vertical(_plot("hmm/log_increment", "log P(o_t | past)"),
-                             _plot("hmm/monitor",
+                rrb.Vertical(series_view("signals/z", "Z position (m)"),
+                             series_view("signals/vz", "Z velocity (m/s)"), name="motion"),
+                rrb.Vertical(series_view("signals/joints", "joint angles of the replay (rad)"),
+                             series_view("hmm/symbol", "symbols"), name="joints, symbols"),
+                rrb.Vertical(series_view("hmm/log_increment", "log P(o_t | past)"),
+                             series_view("hmm/monitor",
                                    "the monitor's alarm statistic and threshold"),
                              name="monitor"),
             ),
@@ -60,10 +56,10 @@ def blueprint(study=None) -> rrb.Blueprint:
         rrb.Horizontal(
             rrb.Spatial3DView(origin="correction/world", name="raw (left) and corrected arm"),
             rrb.Vertical(
-                _plot("correction/z", "Z position (m)"),
-                _plot("correction/command",
+                series_view("correction/z", "Z position (m)"),
+                series_view("correction/command",
                       "Z velocity: operator's command, to the arm (m/s)"),
-                _plot("correction/monitor",
+                series_view("correction/monitor",
                       "monitor of the operator's window: statistic, threshold, alarm"),
             ),
             column_shares=[3, 2], name="correction"),
