@@ -120,12 +120,14 @@ def spread_figure(long: pd.DataFrame, study: str, overrides_of: dict[str, tuple]
                       rotation=30 if len(groups) > 2 else 0, ha="right" if len(groups) > 2
                       else "center")
         ax.tick_params(axis="y", labelsize=7)
-    handles = [plt.Line2D([], [], color="tab:red", ls="--", label="paper"),
-               plt.Line2D([], [], color="tab:blue", marker="o", ls="", label="ours, one seed")]
-    fig.legend(handles=handles, loc="upper right", fontsize=8)
+    with_paper = bool((data["paper"] != "").any())  # a user's own data has no paper
+    handles = [plt.Line2D([], [], color="tab:red", ls="--", label="paper")] * with_paper + [
+        plt.Line2D([], [], color="tab:blue", marker="o", ls="", label="ours, one seed")]
+    fig.legend(handles=handles, loc="lower right", fontsize=8)
     n_runs = data.groupby("group")["run"].nunique()
-    dropped = f"; {len(constant)} quantities the same in every run not drawn" if constant else ""
-    fig.suptitle(f"{study}: ours across seeds beside the paper "
+    dropped = (f"; {len(constant)} {'quantity' if len(constant) == 1 else 'quantities'} "
+               "the same in every run not drawn") if constant else ""
+    fig.suptitle(f"{study}: ours across seeds{' beside the paper' * with_paper} "
                  f"({', '.join(str(n) for n in n_runs.reindex(groups))} runs per group"
                  f"{dropped})", y=1.0)
     fig.tight_layout()
