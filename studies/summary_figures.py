@@ -81,8 +81,10 @@ def spread_figure(long: pd.DataFrame, study: str, overrides_of: dict[str, tuple]
     """
     data = long[long["study"] == study]
     data = data[[is_headline(q, p) for q, p in zip(data["quantity"], data["paper"])]]
-    varies = data.groupby("quantity")["value"].nunique() > 1
-    constant = [q for q, v in varies.items() if not v and not is_binary(q)]
+    # the same value in two or more runs (with one run, nothing is seen to be constant)
+    spread = data.groupby("quantity")["value"].agg(["nunique", "size"])
+    constant = [q for q, (n, size) in spread.iterrows()
+                if n == 1 and size > 1 and not is_binary(q)]
     data = data[~data["quantity"].isin(constant)]
     quantities = list(dict.fromkeys(data["quantity"]))[:MAX_PANELS]
     if not quantities:

@@ -95,6 +95,11 @@ def test_a_summary_figure_shows_findings_as_shares_and_leaves_constants_out():
     assert [p.get_height() for p in finding.patches] == [pytest.approx(0.6)]
     assert "2 quantities the same in every run not drawn" in fig._suptitle.get_text()
     plt.close(fig)
+    # one run shows no spread, so nothing is left out as constant
+    one = spread_figure(pd.DataFrame([r for r in rows if r["seed"] == 0]), "s",
+                        {"g": ("study=s",)})
+    assert len([ax for ax in one.axes if ax.get_visible()]) == 5
+    plt.close(one)
 
 
 def test_table2_of_medians_sits_beside_the_papers_in_the_sweep_report():
