@@ -36,9 +36,9 @@ hydra:
         scale=paper      the papers' sizes (the default)
         scale=smoke      every study within a minute on 2 cores (tests, CI)
 
-      == Your data (study=validate, study=rank; data.KEY is short for study.data.KEY) ==
+      == Your data (study=validate, study=rank: the top-level key data) ==
         data.source=SPEC            a glob ('runs/*.csv'), a folder, a file or a list of them
-        data.compare.NAME=SPEC      validate: a comparison set, named by you (any number)
+        +data.compare.NAME=SPEC     validate: a comparison set, named by you (any number)
         data.columns=[a,b]          signals by name (default: every column but the time)
         data.time_column=time       null if the files have none; rates must agree
         data.rate_tolerance=1e-3    relative deviation allowed in the time steps

@@ -4,16 +4,11 @@ add ``--multirun`` to sweep, ``--help`` for the studies and their keys.
 The configuration is ``studies/conf`` (in the repository a link to the top-level
 ``conf/``; in a built wheel, a copy), so an installed package finds it too.
 
-``data.KEY=...`` is short for ``study.data.KEY=...`` (the own-data studies ``validate``
-and ``rank``), and ``data.compare.NAME=...`` adds a named comparison set, so that
-``python -m studies study=validate data.source='demos/*.csv'
-data.compare.policy='rollouts/*.csv'`` reads as a person would write it. Tab
-completion (``eval "$(hmmskill -sc install=bash)"``) knows the shorthand too.
+An own-data study's files are the top-level key ``data`` (``data.source='demos/*.csv'``,
+``+data.compare.policy='rollouts/*.csv'``), so ``--cfg job`` and tab completion
+(``eval "$(hmmskill -sc install=bash)"``) show them as Hydra shows any key.
 """
 
-import contextlib
-import dataclasses
-import io
 import logging
 import os
 import re
@@ -34,7 +29,7 @@ from omegaconf import DictConfig
 
 from hmmskill.io.trajectories import TrajectoryError
 from studies.app import InputError, run_study
-from studies.config import register, study_modules
+from studies.config import register
 
 log = logging.getLogger("studies")
 _handlers = list(logging.root.handlers)
@@ -46,53 +41,18 @@ for _handler in logging.root.handlers:
     if _handler not in _handlers:
         logging.root.removeHandler(_handler)
 
-_SHORT = re.compile(r"^(\+{0,2}|~)data\.(compare\.)?")
+#: the form own-data keys had before they became a top-level key
+_OLD_DATA_KEY = re.compile(r"^[+~]*study\.data\.")
 
 
-def expand_short_override(arg: str) -> str:
-    """``data.x=1`` -> ``study.data.x=1``; ``data.compare.p=f`` -> ``++study.data.compare.p=f``."""
-    match = _SHORT.match(arg)
-    if match is None:
-        return arg
-    prefix, compare = match.groups()
-    if compare and prefix in ("", "+"):
-        prefix = "++"  # a comparison set is a new key of a dict: add it or replace it
-    return f"{prefix}study.data.{compare or ''}{arg[match.end():]}"
-
-
-def _has_data_keys(words: list[str]) -> bool:
-    """Whether the line's ``study=NAME`` is an own-data study (its schema has ``data``)."""
-    names = [w.split("=", 1)[1] for w in words if w.startswith("study=")]
-    module = study_modules().get(names[-1]) if names else None
-    return module is not None and any(f.name == "data"
-                                      for f in dataclasses.fields(module.SCHEMA))
-
-
-def short_candidates(words: list[str], candidates: list[str]) -> list[str]:
-    """Hydra's completions of the long form, given back in the short form the user is
-    typing (``study.data.source=`` for ``data.so`` -> ``data.source=``); ``data.``
-    itself is offered where the study has data keys."""
-    word = words[-1]
-    match = _SHORT.match(word)
-    if match is not None:
-        short = word[:match.end()]
-        long = expand_short_override(short)
-        return [short + c[len(long):] for c in candidates if c.startswith(long)]
-    if word and "data.".startswith(word) and _has_data_keys(words):
-        return [*candidates, "data."]
-    return candidates
-
-
-def _complete(query) -> None:
-    """Answer Hydra's completion query (``-sc query=bash``) for a line that may use the
-    shorthand: Hydra is asked about the line in long form, and what it offers for the
-    word being typed comes back in that word's form."""
-    words = os.environ["COMP_LINE"].split(" ")
-    os.environ["COMP_LINE"] = " ".join(expand_short_override(w) for w in words)
-    offered = io.StringIO()
-    with contextlib.redirect_stdout(offered):
-        query()
-    print(" ".join(short_candidates(words, offered.getvalue().split())))
+def check_old_data_keys(args: list[str]) -> None:
+    """``study.data.KEY=...`` is refused with the key's new name before Hydra starts."""
+    for arg in args:
+        if _OLD_DATA_KEY.match(arg):
+            new = arg.replace("study.data.", "data.", 1)
+            print(f"error: {arg!r}: an own-data study's files are the top-level key "
+                  f"'data' now; write {new!r}", file=sys.stderr)
+            raise SystemExit(1)
 
 
 #: an absolute path: the console script is a module, for which Hydra would otherwise
@@ -160,11 +120,7 @@ def main(cfg: DictConfig) -> None:
 
 def cli() -> None:
     """The ``hmmskill`` command (a console script), the same as ``python -m studies``."""
-    sys.argv[1:] = [expand_short_override(a) for a in sys.argv[1:]]
-    if "COMP_LINE" in os.environ and {"-sc", "--shell-completion"} & set(sys.argv) and any(
-            a.startswith("query=") for a in sys.argv):
-        _complete(main)
-        return
+    check_old_data_keys(sys.argv[1:])
     _CLI_PID[0] = os.getpid()
     _stop_on_sigterm()  # a sweep's launcher process too: it releases its folder
     try:

@@ -28,7 +28,7 @@ from hmmskill.io.recording import Recording
 from hmmskill.io.results import ResultTable
 from hmmskill.io.trajectories import TrajectoryError
 
-from .config import check_model, study_modules
+from .config import check_model, settings, study_modules
 from .runfolder import LOCK_NAME  # (importing it registers ${unique:} and ${safe_name:})
 
 log = logging.getLogger(__name__)
@@ -75,10 +75,11 @@ def resolve(cfg: DictConfig):
     OmegaConf.resolve(cfg)
     try:
         config = OmegaConf.to_object(cfg)  # checks the top-level keys (seed) too
-        check_model(config.study)
+        study = settings(study_modules()[cfg.study.name].SCHEMA, config)
+        check_model(study)
     except ValueError as exc:  # a schema's __post_init__ check, naming the key
         raise InputError(str(exc)) from exc
-    return config.study, config.scale
+    return study, config.scale
 
 
 def _progress_line(hydra) -> None:

@@ -1,7 +1,7 @@
 """Paper 001 on a user's own files: rank recorded operations by most likely performance.
 
-``python -m studies study=rank study.data.source='operations/*.csv'
-[study.data.labels=FILE 'study.data.good=[smooth]']``
+``python -m studies study=rank data.source='operations/*.csv'
+[data.labels=FILE 'data.good=[smooth]']``
 
 The encoder and a left-right HMM are fitted on all operations; each operation (one
 file, one symbol sequence) is scored with the forward algorithm, total and per symbol,
@@ -59,7 +59,7 @@ class RankData(DataConfig):
 
     def __post_init__(self):
         super().__post_init__()
-        require(len(self.good) > 0, "study.data.good", self.good,
+        require(len(self.good) > 0, "data.good", self.good,
                 "a non-empty list of labels")
 
 
@@ -108,7 +108,7 @@ def load_labels(path: str, trajectories: list[Trajectory], good: list[str]) -> p
     file = Path(path)
     if not file.is_file():
         raise TrajectoryError(
-            f"{file}: study.data.labels: no such file (cwd: {Path.cwd()})")
+            f"{file}: data.labels: no such file (cwd: {Path.cwd()})")
     try:
         table = pd.read_csv(file, dtype=str, keep_default_na=False, skipinitialspace=True)
     except (OSError, ValueError) as error:
@@ -127,7 +127,7 @@ def load_labels(path: str, trajectories: list[Trajectory], good: list[str]) -> p
         line = int(table.index[table["trajectory"] == unknown[0]][0]) + 2
         raise TrajectoryError(
             f"{file}: line {line} labels {unknown[0]!r}, which is not a file stem of "
-            f"study.data.source ({len(unknown)} such labels)")
+            f"data.source ({len(unknown)} such labels)")
     values = table[column].str.strip()
     if (values == "").any():
         line = int(np.flatnonzero((values == "").to_numpy())[0]) + 2
@@ -140,7 +140,7 @@ def load_labels(path: str, trajectories: list[Trajectory], good: list[str]) -> p
     if labels.good.all() or not labels.good.any():
         which = "every" if labels.good.all() else "no"
         raise TrajectoryError(
-            f"{file}: study.data.good={good} makes {which} "
+            f"{file}: data.good={good} makes {which} "
             f"labelled trajectory good (the {column!r} values are "
             f"{', '.join(sorted(set(values)))}); an AUC needs both classes")
     return labels
@@ -150,7 +150,7 @@ def run(study: RankStudy, ctx: RunContext) -> None:
     sets, study.encoder.window = load_sets(study.data, {SOURCE: study.data.source},
                                            study.encoder.window)
     operations = sets[SOURCE]
-    check_source(study.encoder, operations, "study.data.source")
+    check_source(study.encoder, operations, "data.source")
     labels = None if study.data.labels is None else load_labels(
         study.data.labels, operations, study.data.good)
     names = [t.name for t in operations]

@@ -41,7 +41,7 @@ def unique_suffix() -> str:
 def safe_name(*parts) -> str:
     """A folder name from ``parts`` joined by ``_``: no ``/``, ``*`` or spaces, bounded.
 
-    Overrides can hold data globs (``study.data.source=runs/*.csv``); every character
+    Overrides can hold data globs (``data.source=runs/*.csv``); every character
     but letters, digits and ``.,=+-@%`` becomes ``-``. A name longer than ``MAX_NAME``
     is cut and ends with a hash of the whole, so different names stay different.
     """
@@ -63,7 +63,7 @@ SHORT_VALUE = 24
 
 def short_override(override: str) -> tuple[str, str]:
     """``(key, value)`` of one override as a folder name shows it: no ``+``/``~``
-    prefix, ``study.`` dropped (``study.data.`` becomes the ``data.`` shorthand), and a
+    prefix, ``study.`` dropped, and a
     path value by its last part (``data/runs/*.csv`` -> ``*.csv``), cut to
     ``SHORT_VALUE`` characters."""
     key, _, value = override.lstrip("+~").partition("=")

@@ -1,7 +1,7 @@
 """Paper 000 on a user's own files: sigma of every comparison set against a source set.
 
-``python -m studies study=validate study.data.source='demos/*.csv'
-+study.data.compare.policy='rollouts/*.csv' [+study.data.compare.NAME=SPEC ...]``
+``python -m studies study=validate data.source='demos/*.csv'
++data.compare.policy='rollouts/*.csv' [+data.compare.NAME=SPEC ...]``
 
 The encoder (normalizer, spectra, codebook) and a left-right HMM are fitted on the
 source; every set, the source included, gets sigma (Eq. 7) with a bootstrap interval;
@@ -102,24 +102,24 @@ class DataConfig:
     window_seconds: Optional[float] = None
 
     def __post_init__(self):
-        _require_spec("study.data.source", self.source)
-        require(self.rate_tolerance >= 0, "study.data.rate_tolerance", self.rate_tolerance,
+        _require_spec("data.source", self.source)
+        require(self.rate_tolerance >= 0, "data.rate_tolerance", self.rate_tolerance,
                 ">= 0")
         require(self.outlier_ratio is None or self.outlier_ratio > 0,
-                "study.data.outlier_ratio", self.outlier_ratio, "> 0, or null (no check)")
+                "data.outlier_ratio", self.outlier_ratio, "> 0, or null (no check)")
         for key in ("columns", "names"):
             value = getattr(self, key)
             require(value is None or (len(value) > 0 and len(set(value)) == len(value)),
-                    f"study.data.{key}", value, "null or a list of distinct column names")
+                    f"data.{key}", value, "null or a list of distinct column names")
         require(self.window_seconds is None or self.window_seconds > 0,
-                "study.data.window_seconds", self.window_seconds, "> 0, or null (use "
+                "data.window_seconds", self.window_seconds, "> 0, or null (use "
                 "study.encoder.window, in samples)")
         require(self.window_seconds is None or self.time_column is not None,
-                "study.data.window_seconds", self.window_seconds,
-                "given with a time column (study.data.time_column) that fixes the sample "
+                "data.window_seconds", self.window_seconds,
+                "given with a time column (data.time_column) that fixes the sample "
                 "rate; without one, give study.encoder.window in samples")
         require(self.columns is None or self.time_column not in self.columns,
-                "study.data.columns", self.columns,
+                "data.columns", self.columns,
                 f"without the time column {self.time_column!r}")
 
 
@@ -134,12 +134,12 @@ class CompareData(DataConfig):
         entities: dict[str, str] = {}
         for name, spec in self.compare.items():
             require(name not in RESERVED and name.strip() != "" and "/" not in name,
-                    "study.data.compare", name,
+                    "data.compare", name,
                     f"keyed by names other than {' and '.join(map(repr, RESERVED))} "
                     "(rows of their own in results.csv), without '/'")
-            _require_spec(f"study.data.compare.{name}", spec)
+            _require_spec(f"data.compare.{name}", spec)
             other = entities.setdefault(entity_name(name), name)
-            require(other == name, "study.data.compare", name,
+            require(other == name, "data.compare", name,
                     f"keyed by names that stay distinct in the recording's entity paths: "
                     f"{other!r} and {name!r} both become {entity_name(name)!r}; rename one")
 
@@ -205,12 +205,12 @@ def load_sets(data: DataConfig, specs: dict[str, Any], window: int
 
     The first set fixes the columns (the others must have them, by name) and the sample
     rate. Trajectories shorter than the window are an error, or skipped with
-    ``study.data.skip_short``; a set left with no window at all is an error.
+    ``data.skip_short``; a set left with no window at all is an error.
     """
     sets: dict[str, list[Trajectory]] = {}
     columns = data.columns
     for name, spec in specs.items():
-        key = "study.data.source" if name == SOURCE else f"study.data.compare.{name}"
+        key = "data.source" if name == SOURCE else f"data.compare.{name}"
         trajectories = load_set(spec, columns, data.time_column, name=key,
                                 rate_tolerance=data.rate_tolerance, names=data.names,
                                 outlier_ratio=data.outlier_ratio)
@@ -235,7 +235,7 @@ def _window(data: DataConfig, first: Trajectory, window: int) -> int:
         window = int(round(data.window_seconds * rate))
         if window < 2:
             raise TrajectoryError(
-                f"study.data.window_seconds={data.window_seconds:g} is {window} sample(s) "
+                f"data.window_seconds={data.window_seconds:g} is {window} sample(s) "
                 f"at the source's rate of {rate:.6g} per time unit ({first.path}); a "
                 "window needs at least 2")
     if rate is not None:
@@ -282,7 +282,7 @@ def _check_rate(trajectories: list[Trajectory], first: Trajectory, tolerance: fl
             raise TrajectoryError(
                 f"{t.path}: samples at {t.sample_rate:.6g} per time unit but the source "
                 f"({first.path}) at {first.sample_rate:.6g}: the sets must share one "
-                f"sample rate (study.data.rate_tolerance {tolerance:g})")
+                f"sample rate (data.rate_tolerance {tolerance:g})")
 
 
 def _long_enough(trajectories: list[Trajectory], key: str, window: int, skip: bool):
@@ -291,7 +291,7 @@ def _long_enough(trajectories: list[Trajectory], key: str, window: int, skip: bo
         t = short[0]
         raise TrajectoryError(
             f"{t.path}: has {len(t)} rows, shorter than one window "
-            f"(study.encoder.window={window}); set study.data.skip_short=true to skip "
+            f"(study.encoder.window={window}); set data.skip_short=true to skip "
             "such files")
     for t in short:
         log.warning("%s: skipped, %d rows is shorter than one window (%d)", t.path, len(t),
@@ -344,7 +344,7 @@ def write_table(ctx: RunContext, frame: pd.DataFrame, name: str) -> None:
 def run(study: ValidateStudy, ctx: RunContext) -> None:
     sets, study.encoder.window = load_sets(
         study.data, {SOURCE: study.data.source, **study.data.compare}, study.encoder.window)
-    check_source(study.encoder, sets[SOURCE], "study.data.source")
+    check_source(study.encoder, sets[SOURCE], "data.source")
     encoder = study.encoder.build(random_state=ctx.seed_for("encoder"))
     encoder.fit([t.data for t in sets[SOURCE]])
     symbols = {name: encoder.transform([t.data for t in trajectories])

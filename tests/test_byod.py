@@ -149,8 +149,8 @@ def results(run_dir: Path) -> pd.Series:
 
 
 def test_validate_readme_command_sigma_near_one_for_the_same_hmm(styles):
-    proc = run_app("study=validate", "scale=smoke", "study.data.source=demos/*.csv",
-                   "+study.data.compare.policy=fresh/*.csv", "+study.data.compare.other=other",
+    proc = run_app("study=validate", "scale=smoke", "data.source=demos/*.csv",
+                   "+data.compare.policy=fresh/*.csv", "+data.compare.other=other",
                    "hydra.run.dir=run_validate", cwd=styles)
     assert proc.returncode == 0, proc.stderr[-3000:]
     run = styles / "run_validate"
@@ -220,21 +220,21 @@ def test_each_verdict_follows_the_stated_rule(sigma, symmetric, floor, expected)
 
 def test_window_seconds_is_the_window_at_the_source_rate(styles, tmp_path):
     """0.32 s at 50 Hz is the default 16 samples: the same numbers as giving 16."""
-    common = ["study.data.source=demos/*.csv", "+study.data.compare.other=other"]
+    common = ["data.source=demos/*.csv", "+data.compare.other=other"]
     seconds = results(run_inprocess(styles, "validate", *common,
-                                    "study.data.window_seconds=0.32"))
+                                    "data.window_seconds=0.32"))
     samples = results(run_inprocess(styles, "validate", *common, "study.encoder.window=16"))
     pd.testing.assert_series_equal(seconds, samples)
     other = results(run_inprocess(styles, "validate", *common,
-                                  "study.data.window_seconds=0.64"))
+                                  "data.window_seconds=0.64"))
     assert other["sigma/other"] != samples["sigma/other"]  # 32 samples: another encoder
     with pytest.raises(TrajectoryError, match=r"window_seconds=0.01 is 0 sample\(s\) at the "
                                               r"source's rate of 50"):
-        run_inprocess(styles, "validate", *common, "study.data.window_seconds=0.01")
-    with pytest.raises(ValueError, match="study.data.window_seconds must be given with a "
+        run_inprocess(styles, "validate", *common, "data.window_seconds=0.01")
+    with pytest.raises(ValueError, match="data.window_seconds must be given with a "
                                          "time column"):
-        run_inprocess(styles, "validate", *common, "study.data.window_seconds=1",
-                      "study.data.time_column=null")
+        run_inprocess(styles, "validate", *common, "data.window_seconds=1",
+                      "data.time_column=null")
 
 
 def heldout_by_hand(demos: Path) -> float:
@@ -268,9 +268,9 @@ def test_rank_puts_the_sluggish_operations_at_the_bottom(tmp_path):
         save_trajectory(folder / f"op{i:02d}.csv", xyz, ("x", "y", "z"), time=time)
         labels.append({"trajectory": f"op{i:02d}", "quality": "bad" if slow else "fine"})
     pd.DataFrame(labels).to_csv(tmp_path / "quality.csv", index=False)
-    proc = run_app("study=rank", "scale=smoke", "study.data.source=operations/*.csv",
-                   "study.data.columns=[z]",
-                   "study.data.labels=quality.csv", "study.data.good=[fine]", "hydra.run.dir=run",
+    proc = run_app("study=rank", "scale=smoke", "data.source=operations/*.csv",
+                   "data.columns=[z]",
+                   "data.labels=quality.csv", "data.good=[fine]", "hydra.run.dir=run",
                    cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr[-3000:]
     r = results(tmp_path / "run")
@@ -298,10 +298,10 @@ def test_every_file_format_gives_the_same_sigma(styles, tmp_path):
             back = load_trajectory(tmp_path / name / f"{path.stem}{suffix}",
                                    time_column="time", names=("time", *t.columns))
             assert np.array_equal(back.data, t.data) and np.array_equal(back.time, t.time)
-    run = run_inprocess(tmp_path, "validate", f"study.data.source={styles / 'demos'}",
+    run = run_inprocess(tmp_path, "validate", f"data.source={styles / 'demos'}",
                         "study.n_boot=20",
-                        "study.heldout=false", "study.data.names=[time,steer,pedal]",
-                        *(f"+study.data.compare.{n}={tmp_path / n}" for n in formats))
+                        "study.heldout=false", "data.names=[time,steer,pedal]",
+                        *(f"+data.compare.{n}={tmp_path / n}" for n in formats))
     r = results(run)
     sigmas = [float(r[f"sigma/{n}"]) for n in formats]
     assert sigmas == pytest.approx([sigmas[0]] * 4, rel=1e-12)
@@ -363,9 +363,9 @@ def test_bad_file_fails_before_training_naming_it(styles, bad_inputs, case, wher
     good = styles / "demos"
     source, compare = (folder, good) if where == "source" else (good, folder)
     with pytest.raises(TrajectoryError, match=message):
-        run_inprocess(folder.parent, "validate", f"study.data.source={source}",
-                      f"+study.data.compare.policy={compare}",
-                      f"+study.data.compare.other={styles / 'other'}/*.csv")
+        run_inprocess(folder.parent, "validate", f"data.source={source}",
+                      f"+data.compare.policy={compare}",
+                      f"+data.compare.other={styles / 'other'}/*.csv")
     for name in ("results.csv", "recording.rrd", "scores.csv"):
         assert not (folder.parent / "run" / name).exists()
 
@@ -374,24 +374,24 @@ def test_a_set_with_no_usable_window_is_an_error_and_short_files_can_be_skipped(
         styles, bad_inputs):
     folder = bad_inputs(lambda name, frame: frame.iloc[:10] if name != "other_003"
                         else frame)
-    args = ["validate", f"study.data.source={styles / 'demos'}", "study.data.skip_short=true",
+    args = ["validate", f"data.source={styles / 'demos'}", "data.skip_short=true",
             "study.n_boot=20", "study.heldout=false"]
-    run = run_inprocess(folder.parent, *args, f"+study.data.compare.policy={folder}")
+    run = run_inprocess(folder.parent, *args, f"+data.compare.policy={folder}")
     assert float(results(run)["symbols/policy"]) == 149  # only other_003 is kept
     (run / "results.csv").unlink()
     (folder / "other_003.csv").unlink()
-    with pytest.raises(TrajectoryError, match=r"study.data.compare.policy: no usable window: "
+    with pytest.raises(TrajectoryError, match=r"data.compare.policy: no usable window: "
                                               r"all 2 files are shorter than one window"):
-        run_inprocess(folder.parent, *args, f"+study.data.compare.policy={folder}")
+        run_inprocess(folder.parent, *args, f"+data.compare.policy={folder}")
     assert not (run / "results.csv").exists()
 
 
 def test_a_glob_that_matches_nothing_exits_non_zero_with_nothing_written(styles, tmp_path):
-    proc = run_app("study=validate", f"study.data.source={styles / 'demos'}",
-                   "+study.data.compare.policy=rollout/*.csv", f"hydra.run.dir={tmp_path / 'run'}",
+    proc = run_app("study=validate", f"data.source={styles / 'demos'}",
+                   "+data.compare.policy=rollout/*.csv", f"hydra.run.dir={tmp_path / 'run'}",
                    cwd=tmp_path)
     assert proc.returncode != 0
-    assert "study.data.compare.policy='rollout/*.csv' matched no files" in proc.stderr
+    assert "data.compare.policy='rollout/*.csv' matched no files" in proc.stderr
     assert not (tmp_path / "run" / "results.csv").exists()
     assert not (tmp_path / "run" / "recording.rrd").exists()
 
@@ -401,8 +401,8 @@ def test_a_comparison_at_another_sample_rate_is_an_error(styles, tmp_path):
     (tmp_path / "slow").mkdir()
     save_trajectory(tmp_path / "slow" / "slow.csv", t.data, t.columns, time=t.time * 2)
     with pytest.raises(TrajectoryError, match=r"slow.csv: samples at 25 .* source"):
-        run_inprocess(tmp_path, "validate", f"study.data.source={styles / 'demos'}",
-                      f"+study.data.compare.policy={tmp_path / 'slow'}")
+        run_inprocess(tmp_path, "validate", f"data.source={styles / 'demos'}",
+                      f"+data.compare.policy={tmp_path / 'slow'}")
     assert not (tmp_path / "run" / "results.csv").exists()
 
 
@@ -419,15 +419,15 @@ def test_bad_labels_fail_before_training(tmp_path, labels, message):
         save_trajectory(tmp_path / "ops" / f"op{i:02d}.csv", xyz, ("x", "y", "z"), time=time)
     (tmp_path / "labels.csv").write_text(labels)
     with pytest.raises(TrajectoryError, match=message):
-        run_inprocess(tmp_path, "rank", f"study.data.source={tmp_path / 'ops'}",
-                      "study.data.labels=labels.csv", "study.data.good=[fine]")
+        run_inprocess(tmp_path, "rank", f"data.source={tmp_path / 'ops'}",
+                      "data.labels=labels.csv", "data.good=[fine]")
     assert not (tmp_path / "run" / "results.csv").exists()
 
 
 @pytest.mark.parametrize("override, message", [
-    ("+study.data.compare.source=x.csv", "study.data.compare must be keyed by names other than"),
-    ("study.data.source=''", "study.data.source must be a file, folder or glob"),
-    ("study.data.columns=[time]", "study.data.columns must be without the time column"),
+    ("+data.compare.source=x.csv", "data.compare must be keyed by names other than"),
+    ("data.source=''", "data.source must be a file, folder or glob"),
+    ("data.columns=[time]", "data.columns must be without the time column"),
 ])
 def test_bad_data_settings_name_the_key(tmp_path, override, message):
     with pytest.raises(ValueError, match=message):
@@ -441,5 +441,5 @@ def test_rank_rejects_two_operations_with_one_name(tmp_path):
         time, xyz = operation(rng, False)
         save_trajectory(tmp_path / folder / "op.csv", xyz, ("x", "y", "z"), time=time)
     with pytest.raises(TrajectoryError, match=r"b/op.csv: has the same name 'op' as .*a/op"):
-        run_inprocess(tmp_path, "rank", f"study.data.source=[{tmp_path / 'a'},{tmp_path / 'b'}]")
+        run_inprocess(tmp_path, "rank", f"data.source=[{tmp_path / 'a'},{tmp_path / 'b'}]")
     assert not (tmp_path / "run" / "results.csv").exists()

@@ -104,7 +104,7 @@ def test_what_counts_as_a_finding_and_a_group():
     assert is_binary("finding/styles_far_apart") and is_binary("toy/order_rms")
     assert not is_binary("findings_table") and not is_binary("sigma/oliver/stan")
     assert override_key("+study.x=1") == "study.x" and override_key("~key") == "key"
-    assert override_key("study.data.source=a=b.csv") == "study.data.source"  # "=" in a value
+    assert override_key("data.source=a=b.csv") == "data.source"  # "=" in a value
     assert override_key("++study.y=[1,2]") == "study.y"
     assert grouping(["study=toy", "seed=3", "cache_dir=/c", "scale=smoke"]) == (
         "study=toy", "scale=smoke")

@@ -54,7 +54,7 @@ def test_an_overflowing_cell_names_file_row_and_column(styles, tmp_path, value):
     with pytest.raises(TrajectoryError, match=r"demo_002.csv: the value '.*e\+?\d+', larger "
                                               r"in magnitude than 1e\+150 .* at data row 42 "
                                               r".*column 'steer'"):
-        run_inprocess(tmp_path, "validate", f"study.data.source={folder}")
+        run_inprocess(tmp_path, "validate", f"data.source={folder}")
     assert_nothing_written(tmp_path)
 
 
@@ -67,7 +67,7 @@ def test_a_large_but_safe_value_is_accepted(tmp_path):
 def test_an_overflowing_value_in_a_comparison_set_is_one_error_line(styles, tmp_path):
     folder = copy_set(styles / "other", tmp_path / "big", with_cell(5, "pedal", 1e200))
     proc = run_app("study=validate", "scale=smoke", f"data.source={styles / 'demos'}",
-                   f"data.compare.big={folder}", f"hydra.run.dir={tmp_path / 'run'}",
+                   f"+data.compare.big={folder}", f"hydra.run.dir={tmp_path / 'run'}",
                    f"cache_dir={tmp_path / 'cache'}", cwd=tmp_path)
     assert proc.returncode == 1
     lines = proc.stderr.strip().splitlines()
@@ -89,12 +89,12 @@ def test_a_comparison_far_outside_the_sources_units_is_an_error(styles, tmp_path
     # outlier rule); accepted there, it would still overflow in the spectra once
     # normalized by the source's spread: named, with its file, row and column, either way.
     folder = copy_set(styles / "other", tmp_path / "far", with_cell(7, "steer", 1e100))
-    sets = (f"study.data.source={styles / 'demos'}", f"+study.data.compare.far={folder}")
+    sets = (f"data.source={styles / 'demos'}", f"+data.compare.far={folder}")
     assert_refused(tmp_path, r"other_002.csv: data row 8 \(line 9 .*column 'steer': the "
                              r"value 1e\+100 is .* times the column's robust spread", *sets)
     assert_refused(tmp_path, r"other_002.csv: the value 1e\+100 at data row 8 .*column "
                              r"'steer' is .* source standard deviations", *sets,
-                   "study.data.outlier_ratio=null")
+                   "data.outlier_ratio=null")
 
 
 def test_a_parquet_list_column_is_named(tmp_path):
@@ -111,13 +111,13 @@ def test_a_parquet_list_column_is_named(tmp_path):
 
 
 @pytest.mark.parametrize("case, overrides, message", [
-    ("constant", [], r"study.data.source: every column takes one value throughout the set"),
-    ("tiny", [], (r"study.data.source: has 6 distinct spectra \(6 windows of 16 samples in "
+    ("constant", [], r"data.source: every column takes one value throughout the set"),
+    ("tiny", [], (r"data.source: has 6 distinct spectra \(6 windows of 16 samples in "
                   r"1 trajectory\), fewer than study.encoder.n_levels=16")),
     ("pedal constant", ["study.encoder.layout=streams"],
-     r"study.data.source: has 1 distinct spectra in column 'pedal'"),
+     r"data.source: has 1 distinct spectra in column 'pedal'"),
     ("demos", ["study.encoder.n_levels=4096"],
-     r"study.data.source: has \d+ distinct spectra .*fewer than study.encoder.n_levels=4096"),
+     r"data.source: has \d+ distinct spectra .*fewer than study.encoder.n_levels=4096"),
 ])
 def test_a_source_without_enough_distinct_spectra_is_an_error(styles, tmp_path, case,
                                                               overrides, message):
@@ -139,7 +139,7 @@ def test_a_source_without_enough_distinct_spectra_is_an_error(styles, tmp_path, 
     else:
         source = styles / "demos"
     with pytest.raises(InputError, match=message):
-        run_inprocess(tmp_path, "validate", f"study.data.source={source}", *overrides)
+        run_inprocess(tmp_path, "validate", f"data.source={source}", *overrides)
     assert_nothing_written(tmp_path)
 
 
@@ -161,7 +161,7 @@ def test_rank_checks_its_codebook_too(tmp_path):
         time, xyz = operation(rng, False)
         save_trajectory(tmp_path / "ops" / f"op{i}.csv", xyz, ("x", "y", "z"), time=time)
     with pytest.raises(InputError, match=r"fewer than study.encoder.n_levels=100000"):
-        run_inprocess(tmp_path, "rank", f"study.data.source={tmp_path / 'ops'}",
+        run_inprocess(tmp_path, "rank", f"data.source={tmp_path / 'ops'}",
                       "study.encoder.n_levels=100000", "study.hmm.floor=0")
     assert_nothing_written(tmp_path)
 
@@ -185,8 +185,8 @@ def test_encoder_and_hmm_settings_are_checked_together(tmp_path, study, override
 
 def test_renaming_a_comparison_set_changes_none_of_its_numbers(styles, tmp_path):
     def numbers(name):
-        run = run_inprocess(tmp_path, "validate", f"study.data.source={styles / 'demos'}",
-                            f"+study.data.compare.{name}={styles / 'fresh'}", *QUICK)
+        run = run_inprocess(tmp_path, "validate", f"data.source={styles / 'demos'}",
+                            f"+data.compare.{name}={styles / 'fresh'}", *QUICK)
         table = results(run)
         table.index = table.index.str.replace(f"/{name}", "/SET", regex=False)
         (run / "results.csv").unlink()
@@ -210,7 +210,7 @@ def test_set_names_that_would_collide_are_refused(compare, message):
 
 def test_reserved_set_name_is_refused_before_any_work(tmp_path):
     with pytest.raises((InputError, ValueError), match="source_heldout"):
-        run_inprocess(tmp_path, "validate", "+study.data.compare.source_heldout=x.csv")
+        run_inprocess(tmp_path, "validate", "+data.compare.source_heldout=x.csv")
     assert_nothing_written(tmp_path)
 
 
@@ -218,9 +218,9 @@ def test_two_files_with_one_stem_in_a_set_are_refused(styles, tmp_path):
     for folder in ("a", "b"):
         copy_set(styles / "other", tmp_path / folder, n=1)
     assert_refused(tmp_path, r"b/other_001.csv: has the same name 'other_001' as "
-                             r".*a/other_001.csv \(study.data.compare.policy\)",
-                   f"study.data.source={styles / 'demos'}",
-                   f"+study.data.compare.policy=[{tmp_path / 'a'},{tmp_path / 'b'}]")
+                             r".*a/other_001.csv \(data.compare.policy\)",
+                   f"data.source={styles / 'demos'}",
+                   f"+data.compare.policy=[{tmp_path / 'a'},{tmp_path / 'b'}]")
 
 
 def test_an_empty_label_names_its_line(tmp_path):
@@ -232,14 +232,14 @@ def test_an_empty_label_names_its_line(tmp_path):
     (tmp_path / "labels.csv").write_text("trajectory,label\nop00,fine\nop01,\nop02,bad\n")
     with pytest.raises(TrajectoryError, match=r"labels.csv: line 3 gives trajectory 'op01' "
                                               r"an empty 'label'"):
-        run_inprocess(tmp_path, "rank", f"study.data.source={tmp_path / 'ops'}",
-                      "study.data.labels=labels.csv", "study.data.good=[fine]")
+        run_inprocess(tmp_path, "rank", f"data.source={tmp_path / 'ops'}",
+                      "data.labels=labels.csv", "data.good=[fine]")
     assert_nothing_written(tmp_path)
 
 
 def test_floor_zero_is_allowed_and_its_consequence_is_in_the_notes(styles, tmp_path):
-    run = run_inprocess(tmp_path, "validate", f"study.data.source={styles / 'demos'}",
-                        f"+study.data.compare.other={styles / 'other'}", "study.hmm.floor=0",
+    run = run_inprocess(tmp_path, "validate", f"data.source={styles / 'demos'}",
+                        f"+data.compare.other={styles / 'other'}", "study.hmm.floor=0",
                         *QUICK)
     table = pd.read_csv(run / "results.csv", keep_default_na=False).set_index("quantity")
     for name in ("source", "other"):

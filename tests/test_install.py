@@ -99,7 +99,7 @@ def test_help_lists_studies_scale_data_keys_and_outputs(installed):
     text = proc.stdout
     for study in (p.stem for p in (ROOT / "conf" / "study").glob("*.yaml")):
         assert f"\n  {study} " in text, study  # each study with a line of its own
-    for key in ("scale=paper", "scale=smoke", "data.source=", "data.compare.NAME=",
+    for key in ("scale=paper", "scale=smoke", "data.source=", "+data.compare.NAME=",
                 "data.columns=", "data.time_column=", "data.labels=", "data.good=",
                 "outputs/runs/", "outputs/multirun/", "results.csv", "recording.rrd"):
         assert key in text, key

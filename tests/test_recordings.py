@@ -28,10 +28,10 @@ STUDIES = {
     "toy": [],
     "sm2_cartesian": [],
     "sm2_joint": [],
-    "validate": ["study.data.source=ex/demos", "+study.data.compare.policy=ex/rollouts",
+    "validate": ["data.source=ex/demos", "+data.compare.policy=ex/rollouts",
                  "study.n_boot=20"],
-    "rank": ["study.data.source=ex/operations", "study.data.labels=ex/labels.csv",
-             "study.data.good=[smooth]"],
+    "rank": ["data.source=ex/operations", "data.labels=ex/labels.csv",
+             "data.good=[smooth]"],
 }
 
 

@@ -107,8 +107,8 @@ def test_a_cache_dir_that_is_a_file_fails_before_work_leaving_no_folder(tmp_path
     ("measures", "study.toy.run_steps=10",
      "study.toy.run_steps must be >= study.toy.encoder.window = 16 (one window a run)"),
     ("measures", "study.heldout_pieces=100000", "study.heldout_pieces must be at most 93 "),
-    ("validate", "study.data.outlier_ratio=0",
-     "study.data.outlier_ratio must be > 0, or null (no check), got 0"),
+    ("validate", "data.outlier_ratio=0",
+     "data.outlier_ratio must be > 0, or null (no check), got 0"),
     ("sensitivity", "study.n_levels_grid=[16,100000]",
      "study.n_levels_grid must be codebook sizes below 1 / study.hmm.floor"),
 ])
@@ -265,34 +265,46 @@ def test_slurm_launcher_config_composes_to_submitit():
     assert cfg.hydra.job.chdir is False
 
 
-@pytest.mark.parametrize("arg, expanded", [
-    ("data.source=demos/*.csv", "study.data.source=demos/*.csv"),
-    ("data.compare.policy=r/*.csv", "++study.data.compare.policy=r/*.csv"),
-    ("+data.compare.policy=r/*.csv", "++study.data.compare.policy=r/*.csv"),
-    ("~data.compare.policy", "~study.data.compare.policy"),
-    ("study.data.source=x", "study.data.source=x"),
-    ("database=1", "database=1"),
-    ("study=validate", "study=validate"),
-])
-def test_short_data_overrides_expand_to_the_study_keys(arg, expanded):
-    from studies.__main__ import expand_short_override
+@pytest.mark.parametrize("arg", ["study.data.source=x", "+study.data.compare.p=f",
+                                 "~study.data.compare.p"])
+def test_the_old_form_of_a_data_key_is_refused_with_its_new_name(arg, capsys):
+    from studies.__main__ import check_old_data_keys
 
-    assert expand_short_override(arg) == expanded
+    check_old_data_keys(["study=validate", "data.source=x", "study.encoder.window=8"])
+    with pytest.raises(SystemExit) as stopped:
+        check_old_data_keys(["study=validate", arg])
+    assert stopped.value.code == 1
+    assert f"write {arg.replace('study.data.', 'data.')!r}" in capsys.readouterr().err
+
+
+def test_the_data_block_is_a_top_level_key_the_study_reads_as_its_data():
+    """``data.*`` is a real key: ``--cfg job`` shows it, a typo is Hydra's error at
+    composition, a bad value the schema's check, and the study gets it as ``study.data``."""
+    cfg = composed("study=validate", "scale=smoke", "data.source=demos/*.csv",
+                   "+data.compare.policy=r/*.csv")
+    assert "data" not in cfg.study and cfg.data.source == "demos/*.csv"
+    study, _ = resolve(cfg)
+    assert study.data.source == "demos/*.csv" and study.data.compare == {"policy": "r/*.csv"}
+    assert study.data.time_column == "time"  # conf/study/validate.yaml's value
+    with pytest.raises(Exception, match="sourc"):
+        composed("study=validate", "data.sourc=x")
+    with pytest.raises(InputError, match="data.rate_tolerance must be >= 0"):
+        resolve(composed("study=validate", "data.rate_tolerance=-1"))
+    with pytest.raises(InputError, match="data must be left out: study toy reads no files"):
+        resolve(composed("study=toy", "data=x"))
 
 
 @pytest.mark.parametrize("line, offered, not_offered", [
     ("study=validate data.", ["data.source=", "data.columns.", "data.compare."],
      ["study.data.source="]),
     ("study=validate data.so", ["data.source="], []),
-    # an earlier short override no longer breaks the composition the query needs
     ("study=validate data.source=x data.co", ["data.columns.", "data.compare."], []),
-    ("study=validate d", ["data.", "driver="], []),
-    ("study=toy d", ["driver="], ["data."]),
-    ("study=validate study.data.so", ["study.data.source="], []),
+    ("study=rank data.", ["data.labels=", "data.good."], ["data.compare."]),
+    ("study=validate study.", ["study.encoder.", "study.hmm."], ["study.data."]),
 ])
-def test_tab_completion_knows_the_data_shorthand(tmp_path, line, offered, not_offered):
+def test_tab_completion_offers_the_data_keys(tmp_path, line, offered, not_offered):
     """Hydra's bash completion (what ``eval "$(hmmskill -sc install=bash)"`` installs
-    calls) offers the short ``data.`` keys in the form the user is typing."""
+    calls) offers the own-data study's ``data.`` keys, as it offers any key."""
     env = dict(os.environ, COMP_LINE=f"hmmskill {line}", COMP_POINT=str(len(line) + 9))
     proc = subprocess.run([sys.executable, "-m", "studies", "-sc", "query=bash"], cwd=ROOT,
                           env=env, capture_output=True, text=True, timeout=300)

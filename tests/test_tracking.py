@@ -216,8 +216,8 @@ def test_run_and_sweep_folders_end_in_a_unique_suffix():
 
 
 def test_job_folder_names_are_safe_and_bounded():
-    name = runfolder.safe_name(3, "validate", "study.data.source=runs/*.csv,seed=1")
-    assert name == "3_validate_study.data.source=runs--.csv,seed=1"
+    name = runfolder.safe_name(3, "validate", "data.source=runs/*.csv,seed=1")
+    assert name == "3_validate_data.source=runs--.csv,seed=1"
     long_a = runfolder.safe_name(0, "rank", "x=" + "a" * 300)
     long_b = runfolder.safe_name(0, "rank", "x=" + "a" * 299 + "b")
     assert len(long_a) == runfolder.MAX_NAME and long_a != long_b
@@ -228,8 +228,8 @@ def test_job_folders_keep_the_swept_keys_readable():
     """A validate sweep over the window with long data globs: the two jobs' folders name
     the window they ran, the keys short and in order, the paths by their last part, and
     stay apart by the hash even where the short forms agree."""
-    fixed = ["++study.data.compare.imitation=/home/me/recordings/imitation/*.csv",
-             "study.data.source=/home/me/recordings/source/*.csv", "scale=smoke",
+    fixed = ["++data.compare.imitation=/home/me/recordings/imitation/*.csv",
+             "data.source=/home/me/recordings/source/*.csv", "scale=smoke",
              "study=validate", "cache_dir=/tmp/c"]
     a = runfolder.job_folder(0, "validate", [*fixed, "study.window=16"])
     b = runfolder.job_folder(1, "validate", [*fixed, "study.window=64"])
@@ -243,7 +243,7 @@ def test_job_folders_keep_the_swept_keys_readable():
     # nothing shortened: no hash, the folder is the overrides as given
     assert runfolder.job_folder(2, "toy", ["seed=2", "scale=smoke"]) == "2_toy_scale=smoke,seed=2"
     assert runfolder.job_folder(0, "toy", []) == "0_toy"
-    assert runfolder.short_override("~study.data.compare.policy") == ("data.compare.policy", "")
+    assert runfolder.short_override("~data.compare.policy") == ("data.compare.policy", "")
 
 
 def test_two_runs_started_at_once_keep_to_their_own_folders(sweep, tmp_path):
@@ -341,7 +341,7 @@ def test_a_failed_job_leaves_the_other_jobs_and_the_report(tmp_path):
     assert status == {"0_validate_scale=smoke": "**incomplete**",
                       "1_toy_scale=smoke": "complete"}
     log = (sweep_dir / "0_validate_scale=smoke" / "study.log").read_text()
-    assert "job failed: study.data.source=" in log
+    assert "job failed: data.source=" in log
 
 
 # ------------------------------------------------------------------ file modes
@@ -365,7 +365,7 @@ def test_every_file_a_run_writes_follows_the_umask(tmp_path):
         [sys.executable, "-c", script],
         [sys.executable, "-m", "studies", "study=validate", "scale=smoke",
          f"data.source={tmp_path / 'ex' / 'demos'}",
-         f"data.compare.policy={tmp_path / 'ex' / 'rollouts'}", "study.n_boot=20",
+         f"+data.compare.policy={tmp_path / 'ex' / 'rollouts'}", "study.n_boot=20",
          "hydra.run.dir=run"],
     ]
     for args in runs:
