@@ -70,16 +70,26 @@ def _distinct_overrides(overrides: list[tuple[str, ...]]) -> list[str]:
             for o in overrides]
 
 
+def run_intervals(long: pd.DataFrame, quantity: str) -> pd.DataFrame:
+    """Each run's interval of ``quantity`` (its ``QUANTITY/ci_low`` and ``/ci_high``
+    rows, as the toy, driving and validate studies write them), indexed by run; empty
+    where the runs have none."""
+    bounds = {side: long[long["quantity"] == f"{quantity}/ci_{side}"].set_index("run")["value"]
+              for side in ("low", "high")}
+    return pd.DataFrame(bounds).dropna()
+
+
 def spread_figure(long: pd.DataFrame, study: str, overrides_of: dict[str, tuple]):
     """The study's headline quantities (``is_headline``: beside a paper value, a finding,
     a top-level sigma or AUC) across seeds: a box and points per group, a finding as
-    the share of runs where it holds (k/n bars). Quantities that are the same in every
+    the share of runs where it holds (k/n bars). A run's point carries its interval
+    where the run wrote one (``run_intervals``). Quantities that are the same in every
     run (sigma 1 by definition, a setting) are left out and counted in the title.
 
     ``overrides_of`` maps a group to its overrides. A numeric paper value is a red line;
     a worded one ("close to 1") is in the title. None if the study has no such quantity.
     """
-    data = long[long["study"] == study]
+    data = everything = long[long["study"] == study]
     data = data[[is_headline(q, p) for q, p in zip(data["quantity"], data["paper"])]]
     # the same value in two or more runs (with one run, nothing is seen to be constant)
     spread = data.groupby("quantity")["value"].agg(["nunique", "size"])
@@ -93,10 +103,13 @@ def spread_figure(long: pd.DataFrame, study: str, overrides_of: dict[str, tuple]
     labels = _distinct_overrides([overrides_of[g] for g in groups])
     rng = np.random.default_rng(0)  # jitter only
     fig, axes = _grid(len(quantities))
+    with_intervals = False
     for ax, quantity in zip(axes, quantities):
         rows = data[data["quantity"] == quantity]
         series = [rows.loc[rows["group"] == g, "value"].to_numpy(dtype=float)
                   for g in groups]
+        runs = [rows.loc[rows["group"] == g, "run"].to_numpy() for g in groups]
+        intervals = run_intervals(everything, quantity)
         positions = np.arange(len(groups))
         if is_binary(quantity):  # k of n runs: a bar of the share, its count on it
             shares = [(s == 1).mean() if s.size else 0.0 for s in series]
@@ -109,9 +122,17 @@ def spread_figure(long: pd.DataFrame, study: str, overrides_of: dict[str, tuple]
         else:
             ax.boxplot([s if s.size else [np.nan] for s in series], positions=positions,
                        widths=0.5, showfliers=False, medianprops={"color": "tab:blue"})
-            for pos, s in zip(positions, series):
-                ax.plot(pos + rng.uniform(-0.12, 0.12, s.size), s, "o", ms=4, alpha=0.7,
-                        color="tab:blue")
+            for pos, s, names in zip(positions, series, runs):
+                x = pos + rng.uniform(-0.12, 0.12, s.size)
+                ax.plot(x, s, "o", ms=4, alpha=0.7, color="tab:blue")
+                inside = np.isin(names, intervals.index)
+                if inside.any():
+                    with_intervals = True
+                    bounds = intervals.loc[names[inside]]
+                    ax.errorbar(x[inside], s[inside], fmt="none", ecolor="tab:blue",
+                                elinewidth=0.8, alpha=0.5, capsize=1.5,
+                                yerr=[s[inside] - bounds["low"].to_numpy(),
+                                      bounds["high"].to_numpy() - s[inside]])
         paper = " | ".join(p for p in dict.fromkeys(rows["paper"]) if p)
         number = paper_number(paper)
         extra = f"paper: {paper}" if paper else ""
@@ -123,9 +144,15 @@ def spread_figure(long: pd.DataFrame, study: str, overrides_of: dict[str, tuple]
                       else "center")
         ax.tick_params(axis="y", labelsize=7)
     with_paper = bool((data["paper"] != "").any())  # a user's own data has no paper
-    handles = [plt.Line2D([], [], color="tab:red", ls="--", label="paper")] * with_paper + [
-        plt.Line2D([], [], color="tab:blue", marker="o", ls="", label="ours, one seed")]
-    fig.legend(handles=handles, loc="lower right", fontsize=8)
+    drawn = any(paper_number(p) is not None for q, p in zip(data["quantity"], data["paper"])
+                if not is_binary(q))  # a red line somewhere
+    handles = [plt.Line2D([], [], color="tab:red", ls="--", label="paper")] * drawn + [
+        plt.Line2D([], [], color="tab:blue", marker="o", ls="", label="ours, one seed")] + [
+        plt.Line2D([], [], color="tab:blue", marker="|", ms=10, ls="", alpha=0.5,
+                   label="its interval (the run's bootstrap)")] * with_intervals
+    # below the panels (``save_figure`` saves the whole drawing), where it covers none
+    fig.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, 0.0),
+               ncol=len(handles), fontsize=8, frameon=False)
     n_runs = data.groupby("group")["run"].nunique()
     dropped = (f"; {len(constant)} {'quantity' if len(constant) == 1 else 'quantities'} "
                "the same in every run not drawn") if constant else ""
@@ -198,12 +225,14 @@ def sweep_figure(long: pd.DataFrame, study: str, key: str, overrides_of: dict[st
         ax.set_xlabel(key, fontsize=7)
     handles = [plt.Line2D([], [], color="0.4", marker="o", lw=0.7, alpha=0.5,
                           label="one seed"),
-               plt.Line2D([], [], color="0.4", lw=2.2, label="median over seeds"),
-               plt.Line2D([], [], color="tab:red", ls="--", label="paper")]
+               plt.Line2D([], [], color="0.4", lw=2.2, label="median over seeds")]
+    if any(paper_number(p) is not None for p in data["paper"]):
+        handles.append(plt.Line2D([], [], color="tab:red", ls="--", label="paper"))
     if len(families) > 1:
         handles += [plt.Line2D([], [], color=colours[i % len(colours)], lw=2.2, label=f)
                     for i, f in enumerate(families)]
-    fig.legend(handles=handles, loc="upper right", fontsize=7)
+    fig.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, 0.0),
+               ncol=min(len(handles), 4), fontsize=7, frameon=False)
     fig.suptitle(f"{study}: headline quantities against {key}", y=1.0)
     fig.tight_layout()
     return fig

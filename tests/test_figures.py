@@ -86,6 +86,10 @@ def test_a_summary_figure_shows_findings_as_shares_and_leaves_constants_out():
                 ("hidden_units", "32", 32.0)):  # a setting: not drawn
             rows.append({"study": "s", "group": "g", "run": f"r{seed}", "seed": seed,
                          "quantity": quantity, "paper": paper, "value": value})
+        for side, offset in (("low", -0.01), ("high", 0.02)):  # sigma's interval, per run
+            rows.append({"study": "s", "group": "g", "run": f"r{seed}", "seed": seed,
+                         "quantity": f"sigma/stan/oliver/ci_{side}", "paper": "",
+                         "value": 0.05 + 0.01 * seed + offset})
     fig = spread_figure(pd.DataFrame(rows), "s", {"g": ("study=s",)})
     titles = [ax.get_title() for ax in fig.axes if ax.get_visible()]
     assert [t.split("\n")[0] for t in titles] == ["sigma/stan/oliver", "auc/total",
@@ -94,6 +98,11 @@ def test_a_summary_figure_shows_findings_as_shares_and_leaves_constants_out():
     assert [t.get_text() for t in finding.texts] == ["3/5"]
     assert [p.get_height() for p in finding.patches] == [pytest.approx(0.6)]
     assert "2 quantities the same in every run not drawn" in fig._suptitle.get_text()
+    # each run's sigma carries its own interval; the AUC, which has none, no bars
+    [bars] = fig.axes[0].collections
+    spans = np.array(sorted((seg[0][1], seg[1][1]) for seg in bars.get_segments()))
+    np.testing.assert_allclose(spans, [(0.04 + 0.01 * k, 0.07 + 0.01 * k) for k in range(5)])
+    assert not fig.axes[1].collections
     plt.close(fig)
     # one run shows no spread, so nothing is left out as constant
     one = spread_figure(pd.DataFrame([r for r in rows if r["seed"] == 0]), "s",
