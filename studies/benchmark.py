@@ -45,9 +45,10 @@ import rerun.blueprint as rrb
 from scipy.signal import lfilter
 
 from hmmskill import _kernels_generic
-from hmmskill._estimator import is_int
 from hmmskill import _kernels_numba as kernel_codegen
+from hmmskill._estimator import is_int
 from hmmskill.hmm import DiscreteHMM
+from hmmskill.io.recording import series_view
 from hmmskill.spectra import short_time_spectra
 from hmmskill.topology import TOPOLOGIES, random_stochastic, start_mask, transition_mask
 from hmmskill.vq import LBG, nearest
@@ -169,7 +170,7 @@ SIMULATOR_BENCHMARKS: tuple[Callable[[BenchmarkStudy, RunContext], list[Timing]]
 
 
 def blueprint(study=None) -> rrb.Blueprint:
-    return rrb.Blueprint(rrb.TimeSeriesView(origin="benchmark", name="median seconds"),
+    return rrb.Blueprint(series_view("benchmark", "median seconds"),
                          rrb.TimePanel(timeline="step", state="collapsed"), collapse_panels=True)
 
 

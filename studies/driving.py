@@ -25,7 +25,7 @@ import rerun.blueprint as rrb
 
 from hmmskill.io.figures import similarity_heatmap
 from hmmskill.io.progress import progress
-from hmmskill.io.recording import series_view
+from hmmskill.io.recording import bar_view, series_view
 from hmmskill.monitor import subsequence_scores, window_end_samples
 from hmmskill.similarity import (
     bootstrap_similarity,
@@ -108,7 +108,7 @@ def blueprint(study=None) -> rrb.Blueprint:
             rrb.Vertical(series_view("hmm/window_loglik",
                                "log P per symbol under each driver's HMM"),
                          series_view("hmm/symbols", "symbols"), name="HMM scores"),
-            rrb.Grid(*[rrb.BarChartView(origin=f"hmm/training/{name}",
+            rrb.Grid(*[bar_view(origin=f"hmm/training/{name}",
                                         name=f"{name}: HMM training, rise per iteration")
                        for name in SEQUENCES], name="HMM training"),
         ),

@@ -32,6 +32,7 @@ import rerun.blueprint as rrb
 
 from hmmskill.encoding import SymbolEncoder
 from hmmskill.hmm import DiscreteHMM
+from hmmskill.io.recording import series_view
 from hmmskill.measures import (
     agreement_with_level,
     histogram_distance,
@@ -190,8 +191,7 @@ class Family:
 
 
 def blueprint(study=None) -> rrb.Blueprint:
-    return rrb.Blueprint(rrb.TimeSeriesView(origin="measures",
-                                            name="each measure against the level"),
+    return rrb.Blueprint(series_view("measures", "each measure against the level"),
                          rrb.TimePanel(timeline="step", state="collapsed"), collapse_panels=True)
 
 

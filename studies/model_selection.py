@@ -35,6 +35,7 @@ import pandas as pd
 import rerun.blueprint as rrb
 from scipy.stats import spearmanr, wasserstein_distance
 
+from hmmskill.io.recording import series_view
 from hmmskill.offline import offline_errors
 from hmmskill.similarity import (
     split_subsequences,
@@ -95,7 +96,7 @@ SCHEMA = ModelSelectionStudy
 
 
 def blueprint(study=None) -> rrb.Blueprint:
-    return rrb.Blueprint(rrb.TimeSeriesView(origin="selection", name="candidates"),
+    return rrb.Blueprint(series_view("selection", "candidates"),
                          rrb.TimePanel(timeline="step", state="collapsed"), collapse_panels=True)
 
 

@@ -22,7 +22,7 @@ import pandas as pd
 import rerun.blueprint as rrb
 
 from hmmskill.io.figures import ranking_plot
-from hmmskill.io.recording import series_view
+from hmmskill.io.recording import bar_view, series_view
 from hmmskill.io.trajectories import Trajectory, TrajectoryError
 from hmmskill.metrics import free_parameters, roc_auc
 
@@ -91,7 +91,7 @@ def blueprint(study=None) -> rrb.Blueprint:
     return rrb.Blueprint(rrb.Vertical(
         series_view("data", "best and worst operations"),
         series_view("hmm/window_loglik", "log P(window | earlier windows)"),
-        rrb.Horizontal(*[rrb.BarChartView(origin=f"hmm/{what}", name=name) for what, name in (
+        rrb.Horizontal(*[bar_view(origin=f"hmm/{what}", name=name) for what, name in (
             ("training/loglik", "HMM training: rise in log P per iteration"),
             ("iteration_score/best", "best operation: rise in its score per iteration"),
             ("iteration_score/worst", "worst operation: rise in its score per iteration"))]),

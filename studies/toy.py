@@ -17,7 +17,7 @@ import numpy as np
 import rerun.blueprint as rrb
 
 from hmmskill.io.progress import progress
-from hmmskill.io.recording import series_view
+from hmmskill.io.recording import bar_view, series_view
 from hmmskill.monitor import subsequence_scores
 from hmmskill.similarity import (
     bootstrap_similarity,
@@ -87,10 +87,9 @@ def blueprint(study=None) -> rrb.Blueprint:
         rrb.Horizontal(
             series_view("signals/stochastic", "stochastic input, run 0",
                         contents=["+ $origin/**", "- $origin/model1"]),
-            rrb.TimeSeriesView(origin="signals/stochastic/model1",
-                               name="model 1 on it: diverges (its own axis)"),
+            series_view("signals/stochastic/model1", "model 1 on it: diverges (its own axis)"),
             column_shares=[3, 2]),
-        rrb.Horizontal(rrb.BarChartView(origin="hmm/training/loglik",
+        rrb.Horizontal(bar_view(origin="hmm/training/loglik",
                                         name="HMM training: rise in log P per iteration"),
                        series_view("hmm/window_loglik", "log P per window, run 0")),
     ), rrb.TimePanel(timeline="step", state="collapsed"), collapse_panels=True)

@@ -27,7 +27,7 @@ import rerun.blueprint as rrb
 from hmmskill.io.atomic import atomic_path
 from hmmskill.io.figures import similarity_heatmap
 from hmmskill.io.progress import progress
-from hmmskill.io.recording import series_view
+from hmmskill.io.recording import bar_view, series_view
 from hmmskill.io.trajectories import (
     OUTLIER_RATIO,
     Trajectory,
@@ -188,7 +188,7 @@ def blueprint(study: ValidateStudy | None = None) -> rrb.Blueprint:
 
     return rrb.Blueprint(rrb.Vertical(
         rrb.Tabs(*[tab(name) for name in names]),
-        rrb.BarChartView(origin="hmm/training/loglik",
+        bar_view(origin="hmm/training/loglik",
                          name="HMM training: rise in log P per iteration"),
         row_shares=[4, 1],
     ), rrb.TimePanel(timeline="sample", state="collapsed"), collapse_panels=True)

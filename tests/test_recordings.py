@@ -20,6 +20,7 @@ from hmmskill.io.recording import (
     logged_entities,
     selected_timeline,
     series_off_timeline,
+    series_view,
 )
 from studies.app import resolve
 from studies.config import register, study_modules
@@ -110,3 +111,36 @@ def test_the_check_finds_an_entity_no_view_shows(tmp_path):
     blueprint = rrb.Blueprint(rrb.Horizontal(
         rrb.TimeSeriesView(origin="signals"), rrb.Spatial3DView(origin="world")))
     assert entities_outside_views(path, blueprint) == ["hidden/b", "world/c"]
+
+
+def test_a_legend_gets_room_above_the_data_it_would_cover(tmp_path):
+    """On close, each time-series view's value axis spans its own series (an excluded
+    one, the toy's diverging model 1, does not stretch it) plus one legend row per
+    series on top; a crowded view shows no legend; a view with its own axis keeps it."""
+    from hmmskill.io.recording import (
+        LEGEND_ROW,
+        MAX_LEGEND_ROWS,
+        PLOT_HEIGHT,
+        legend_room,
+    )
+
+    own_axis = rrb.TimeSeriesView(origin="c", name="own", axis_y=rrb.ScalarAxis(range=(0, 9)))
+    blueprint = rrb.Blueprint(rrb.Vertical(
+        series_view("a", "two series", contents=["+ $origin/**", "- $origin/diverges"]),
+        series_view("b", "crowded"), own_axis))
+    with Recording(tmp_path / "r.rrd", "t", "r", blueprint=blueprint) as recording:
+        recording.series("a/low", [0.5, 0.6, np.nan])
+        recording.series("a/high", [0.55, 0.75])
+        recording.series("a/diverges", [0.0, 6e5])
+        for k in range(MAX_LEGEND_ROWS + 1):
+            recording.series(f"b/{k}", [k, k + 1.0])
+        recording.series("c/x", [100.0])
+    assert recording.extents["a/low"] == (0.5, 0.6)
+    views = {v.name: v for v in legend_room(blueprint, recording.extents).root_container.contents}
+    [[low, high]] = views["two series"].properties["ScalarAxis"].range.as_arrow_array().to_pylist()
+    share = (2 * LEGEND_ROW + 12) / PLOT_HEIGHT  # of the plot, above the highest value
+    assert low == pytest.approx(0.5 - 0.05 * 0.25)
+    assert (high - 0.75) / (high - low) == pytest.approx(share / (1 + 0.05 * (1 - share)), rel=0.05)
+    assert views["crowded"].properties["PlotLegend"].visible.as_arrow_array().to_pylist() == [False]
+    [[zero, nine]] = views["own"].properties["ScalarAxis"].range.as_arrow_array().to_pylist()
+    assert (zero, nine) == (0, 9)

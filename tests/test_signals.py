@@ -21,10 +21,16 @@ def start(tmp_path, *args):
                             start_new_session=True, env=dict(os.environ, MUJOCO_GL="egl"))
 
 
+def started(folder: Path) -> bool:
+    """Whether a run under ``folder`` has begun its study (its log says so)."""
+    return any("study driving at scale smoke" in log.read_text()
+               for log in folder.rglob("study.log"))
+
+
 def wait_for_work(proc, folder: Path, timeout=120.0) -> None:
-    """Until a recording is being written under ``folder``, and a moment more."""
+    """Until a run under ``folder`` has started its study, and a moment more."""
     end = time.monotonic() + timeout
-    while not list(folder.rglob(".recording.rrd.part")):
+    while not started(folder):
         assert proc.poll() is None, proc.communicate()[1][-2000:]
         assert time.monotonic() < end, "the run never started its recording"
         time.sleep(0.1)

@@ -1,9 +1,13 @@
 """Rerun recordings written to ``.rrd`` files, complete only once closed.
 
-One explicit ``RecordingStream`` per run, saved with a default blueprint. The stream
-writes to a temporary file that is renamed into place on ``close`` (after
-``disconnect``, which writes the footer), so a crashed run leaves no ``recording.rrd``
-that looks finished.
+One explicit ``RecordingStream`` per run. What is logged stays in rerun's buffer until
+``close``, which saves it with the default blueprint to a temporary file, renamed into
+place after ``disconnect`` (which writes the footer): a crashed run leaves no
+``recording.rrd`` that looks finished.
+
+The blueprint is made on ``close``, once the data are known: each time-series view's
+value axis gets room above its data for the legend (``legend_room``), so the legend
+covers no curve. (A blueprint sent after the data would not be the viewer's default.)
 """
 
 from __future__ import annotations
@@ -24,8 +28,11 @@ class Recording:
                  blueprint: rrb.Blueprint | None = None):
         self.path = Path(path)
         self._tmp = self.path.with_name(f".{self.path.name}.part")
+        # no sink yet: rerun buffers what is logged until ``close`` saves it
         self.stream = rr.RecordingStream(application_id, recording_id=recording_id)
-        self.stream.save(self._tmp, default_blueprint=blueprint)
+        self.blueprint = blueprint
+        #: entity -> (lowest, highest) finite value of its series so far
+        self.extents: dict[str, tuple[float, float]] = {}
 
     def series(self, entity: str, values, steps=None, timeline: str = "step",
                seconds_per_step: float | None = None, color=None) -> None:
@@ -40,6 +47,11 @@ class Recording:
             indexes.append(rr.TimeColumn("sim_time", duration=steps * seconds_per_step))
         self.stream.send_columns(entity, indexes=indexes,
                                  columns=rr.Scalars.columns(scalars=values))
+        finite = values[np.isfinite(values)]
+        if finite.size:
+            low, high = self.extents.get(entity.strip("/"), (np.inf, -np.inf))
+            self.extents[entity.strip("/")] = (min(low, float(finite.min())),
+                                               max(high, float(finite.max())))
 
     def poses(self, entity: str, translations, quaternions_wxyz=None, steps=None,
               timeline: str = "step", seconds_per_step: float | None = None) -> None:
@@ -85,6 +97,9 @@ class Recording:
         self.stream.reset_time()
 
     def close(self) -> None:
+        blueprint = None if self.blueprint is None else legend_room(self.blueprint,
+                                                                     self.extents)
+        self.stream.save(self._tmp, default_blueprint=blueprint)
         self.stream.disconnect()
         os.replace(self._tmp, self.path)
 
@@ -95,15 +110,64 @@ class Recording:
         if exc_type is None:
             self.close()
         else:
-            self.stream.disconnect()
+            self.stream.disconnect()  # what was buffered is dropped
             self._tmp.unlink(missing_ok=True)
 
 
 def series_view(origin: str, name: str, **kwargs) -> rrb.TimeSeriesView:
-    """A time-series view with its legend in the top-left corner, out of the middle of
-    the data (the studies' blueprints all use it)."""
+    """A time-series view with its legend in the top-left corner, where ``legend_room``
+    makes space for it above the data (the studies' blueprints all use it)."""
     return rrb.TimeSeriesView(origin=origin, name=name,
                               plot_legend=rrb.PlotLegend(rrb.Corner2D.LeftTop), **kwargs)
+
+
+def bar_view(*, origin: str, name: str, **kwargs) -> rrb.BarChartView:
+    """A bar-chart view of one chart, named by its title: no legend to cover the bars."""
+    return rrb.BarChartView(origin=origin, name=name, plot_legend=rrb.PlotLegend(visible=False),
+                            **kwargs)
+
+
+#: a legend's height per series, and the plot height it is reckoned against (pixels)
+LEGEND_ROW, PLOT_HEIGHT = 20.0, 300.0
+#: more series than this: no legend (it would fill the view); hovering names a curve
+MAX_LEGEND_ROWS = 8
+
+
+def legend_room(blueprint: rrb.Blueprint, extents: dict[str, tuple[float, float]]
+                ) -> rrb.Blueprint:
+    """The blueprint with each time-series view's value axis set to its data's range
+    (``extents``: entity -> lowest, highest) plus room on top for a legend of one row per
+    series: the legend then sits over empty space. A view with more series than
+    ``MAX_LEGEND_ROWS`` shows no legend; a view that sets its own axis is left alone."""
+    for view in _time_series_views(blueprint):
+        summary = blueprint_views_of(view)
+        shown = [e for e in extents if view_shows(summary, e, {"Scalars"})]
+        if not shown or "ScalarAxis" in view.properties:
+            continue
+        low = min(extents[e][0] for e in shown)
+        high = max(extents[e][1] for e in shown)
+        span = high - low if high > low else max(abs(high), 1.0)
+        if len(shown) > MAX_LEGEND_ROWS:
+            view.properties["PlotLegend"] = rrb.PlotLegend(visible=False)
+            top = 0.05
+        else:  # the legend's share of the plot, as a share of the data's span
+            share = min((len(shown) * LEGEND_ROW + 12.0) / PLOT_HEIGHT, 0.6)
+            top = share / (1.0 - share)
+        view.properties["ScalarAxis"] = rrb.ScalarAxis(
+            range=(low - 0.05 * span, high + top * span))
+    return blueprint
+
+
+def _time_series_views(blueprint: rrb.Blueprint) -> list[rrb.TimeSeriesView]:
+    views, stack = [], [blueprint.root_container]
+    while stack:
+        item = stack.pop()
+        if hasattr(item, "origin"):
+            if isinstance(item, rrb.TimeSeriesView):
+                views.append(item)
+        else:
+            stack.extend(item.contents)
+    return views
 
 
 def read_row_counts(path: str | os.PathLike) -> dict[str, int]:
@@ -152,14 +216,19 @@ def blueprint_views(blueprint: rrb.Blueprint) -> list[tuple[str, str, list[str]]
     while stack:
         item = stack.pop()
         if hasattr(item, "origin"):
-            contents = item.contents if item.contents is not None else ["$origin/**"]
-            rules = [contents] if isinstance(contents, str) else list(contents)
-            rules = [line.strip() for rule in rules for line in str(rule).splitlines()
-                     if line.strip()]
-            views.append((item.class_identifier, str(item.origin).strip("/"), rules))
+            views.append(blueprint_views_of(item))
         else:
             stack.extend(reversed(list(item.contents)))
     return views
+
+
+def blueprint_views_of(view) -> tuple[str, str, list[str]]:
+    """(kind, origin, content rules) of one view."""
+    contents = view.contents if view.contents is not None else ["$origin/**"]
+    rules = [contents] if isinstance(contents, str) else list(contents)
+    rules = [line.strip() for rule in rules for line in str(rule).splitlines()
+             if line.strip()]
+    return view.class_identifier, str(view.origin).strip("/"), rules
 
 
 def _matches(rule: str, origin: str, entity: str) -> bool:

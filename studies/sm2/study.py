@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import rerun.blueprint as rrb
 
-from hmmskill.io.recording import series_view
+from hmmskill.io.recording import bar_view, series_view
 
 from ..app import RunContext
 from .budget import parameter_budget
@@ -43,14 +43,14 @@ def blueprint(study=None) -> rrb.Blueprint:
             ),
             column_shares=[3, 2], name="operations"),
         rrb.Grid(
-            rrb.BarChartView(origin="hmm/training/loglik",
+            bar_view(origin="hmm/training/loglik",
                              name="training: rise in log P per iteration"),
-            rrb.BarChartView(origin="hmm/convergence/best",
+            bar_view(origin="hmm/convergence/best",
                              name="Figure 7, best operation: rise per iteration"),
-            rrb.BarChartView(origin="hmm/convergence/worst",
+            bar_view(origin="hmm/convergence/worst",
                              name="Figure 7, worst operation: rise per iteration"),
-            rrb.BarChartView(origin="scores", name="Figures 8-10: score per trajectory"),
-            rrb.BarChartView(origin="online/spearman",
+            bar_view(origin="scores", name="Figures 8-10: score per trajectory"),
+            bar_view(origin="online/spearman",
                              name="online vs batch ranking: Spearman after n operations"),
             name="training and ranking"),
         rrb.Horizontal(
