@@ -86,6 +86,7 @@ class BenchmarkStudy:
     long_length: int = 100_000
     n_streams: int = 7
     repeats: int = 5
+    min_seconds: float = 0.2  # a timing repeats short calls until they add up to this
     lbg_vectors: int = 35_000
     lbg_dims: int = 16
     lbg_levels: int = 256
@@ -117,6 +118,12 @@ class BenchmarkStudy:
                 ">= 0")
         require(len(self.parts) > 0 and set(self.parts) <= set(PARTS), "study.parts",
                 self.parts, f"a non-empty list from {PARTS}")
+        require(self.min_seconds >= 0, "study.min_seconds", self.min_seconds, ">= 0")
+
+    def timed(self, fn: Callable[[], object], repeats: int | None = None, **kwargs):
+        """``best_seconds`` of ``fn`` with this study's ``repeats`` and ``min_seconds``."""
+        return best_seconds(fn, self.repeats if repeats is None else repeats,
+                            min_total=self.min_seconds, **kwargs)
 
 
 SCHEMA = BenchmarkStudy
@@ -303,10 +310,10 @@ def _hmm_benchmarks(study: BenchmarkStudy, ctx: RunContext) -> list[Timing]:
             start = _start(study, 1, topology, ctx, f"bench/{case}/{topology}")
             log.info("benchmark %s %s: %d sequence(s) of %d symbols, %d states, %d symbols",
                      case, topology, n_sequences, length, study.n_states, study.n_symbols)
-            outcomes = {impl: _run_ours(seqs, start, study.repeats, impl,
+            outcomes = {impl: _run_ours(seqs, start, study, impl,
                                         study.em_iterations) for impl in OURS}
             if with_hmmlearn:
-                outcomes["hmmlearn"] = _run_hmmlearn(seqs, start, study.repeats,
+                outcomes["hmmlearn"] = _run_hmmlearn(seqs, start, study,
                                                      study.em_iterations)
             timings += _compare(f"{case}/{topology}", outcomes, study, n_sequences * length,
                                 _limit_ns(start.transmat, n_sequences, limits), ctx)
@@ -341,7 +348,7 @@ def _kernel_sizes(study: BenchmarkStudy, ctx: RunContext) -> list[Timing]:
                     keep_gamma=False, module=module)
 
             per = 1e9 / (flat.shape[0] * N)
-            generic_s, generic = best_seconds(one_pass(_kernels_generic), study.repeats)
+            generic_s, generic = study.timed(one_pass(_kernels_generic))
             ctx.results.add(f"{key}/generic_ns", generic_s * per,
                             note="per symbol and state, one forward-backward pass")
             if terms > 4 * kernel_codegen.GENERATED_MAX_TERMS:
@@ -353,7 +360,7 @@ def _kernel_sizes(study: BenchmarkStudy, ctx: RunContext) -> list[Timing]:
             module = kernel_codegen.load(N, band, Path(folder))
             one_pass(module)()
             compile_s = time.perf_counter() - started
-            generated_s, generated = best_seconds(one_pass(module), study.repeats,
+            generated_s, generated = study.timed(one_pass(module),
                                                   warmup=False)
             ctx.results.add(f"{key}/compile_seconds", compile_s,
                             note="generation, compilation and the first pass, wall clock")
@@ -379,7 +386,7 @@ def _fixed_cost(case: str, seqs, study: BenchmarkStudy, topology: str,
     def fit(n_iter):
         model = DiscreteHMM(study.n_states, study.n_symbols, topology,
                             random_state=ctx.seed_for(f"bench/{case}/fixed"), tol=None)
-        return best_seconds(lambda: model.fit(seqs, n_iter=n_iter), study.repeats)[0]
+        return study.timed(lambda: model.fit(seqs, n_iter=n_iter))[0]
 
     one, three = fit(1), fit(3)
     per_iteration = (three - one) / 2
@@ -394,22 +401,22 @@ def _clock(impl: str):
     return time.perf_counter if impl == "numba_parallel" else time.process_time
 
 
-def _run_ours(seqs, start: _Params, repeats: int, impl: str, n_iter: int) -> _Outcome:
+def _run_ours(seqs, start: _Params, study: BenchmarkStudy, impl: str, n_iter: int
+              ) -> _Outcome:
     model = start.model(impl)
 
     def fit():
         start.set(model)
         return model.fit(seqs, n_iter=n_iter, tol=None, floor=0.0, init=False)
 
-    fit_s, fitted = best_seconds(fit, repeats, clock=_clock(impl))
+    fit_s, fitted = study.timed(fit, clock=_clock(impl))
     params = (fitted.startprob_, fitted.transmat_, fitted.emissionprob_[0])
     start.set(model)
-    score_s, loglik = best_seconds(lambda: model.score_many(seqs), repeats,
-                                   clock=_clock(impl))
+    score_s, loglik = study.timed(lambda: model.score_many(seqs), clock=_clock(impl))
     return _Outcome(fit_s, score_s, float(fitted.history_[0]), float(np.sum(loglik)), params)
 
 
-def _run_hmmlearn(seqs, start: _Params, repeats: int, n_iter: int) -> _Outcome:
+def _run_hmmlearn(seqs, start: _Params, study: BenchmarkStudy, n_iter: int) -> _Outcome:
     """hmmlearn's CategoricalHMM from the same parameters, as PITFALLS says (no
     initialization, no stopping before ``n_iter``)."""
     from hmmlearn.hmm import CategoricalHMM
@@ -426,11 +433,11 @@ def _run_hmmlearn(seqs, start: _Params, repeats: int, n_iter: int) -> _Outcome:
             warnings.simplefilter("ignore")  # a run of n_iter never "converges"
             return model.fit(X, lengths)
 
-    fit_s, fitted = best_seconds(fit, repeats)
+    fit_s, fitted = study.timed(fit)
     params = (fitted.startprob_, fitted.transmat_, fitted.emissionprob_)
     fit_loglik = float(fitted.monitor_.history[0])
     start.set(model)
-    score_s, loglik = best_seconds(lambda: model.score(X, lengths), repeats)
+    score_s, loglik = study.timed(lambda: model.score(X, lengths))
     return _Outcome(fit_s, score_s, fit_loglik, float(loglik), params)
 
 
@@ -538,7 +545,7 @@ def _scaling(study: BenchmarkStudy, ctx: RunContext) -> list[Timing]:
                             note=f"at most this much memory added by one scoring call; the "
                                  f"input is {symbols.nbytes / 1e6:.0f} MB, a (T, N) array "
                                  f"would be {length * study.n_states * 8 / 1e6:.0f} MB")
-        seconds, _ = best_seconds(lambda s=symbols: model.score(s), min(study.repeats, 3))
+        seconds, _ = study.timed(lambda s=symbols: model.score(s), min(study.repeats, 3))
         per_symbol.append(seconds * 1e9 / length)
         ctx.results.add(f"scaling/score_{length}/ns_per_symbol", per_symbol[-1],
                         note=f"numba, one sequence of {length} random symbols, ergodic, "
@@ -565,8 +572,8 @@ def _streams(study: BenchmarkStudy, ctx: RunContext) -> list[Timing]:
             f"{study.sequence_length}, {start.topology}; best of {study.repeats}")
     timings = []
     for impl in OURS:
-        multi = _run_ours(seqs, start, study.repeats, impl, study.em_iterations)
-        single = _run_ours(first, one, study.repeats, impl, study.em_iterations)
+        multi = _run_ours(seqs, start, study, impl, study.em_iterations)
+        single = _run_ours(first, one, study, impl, study.em_iterations)
         log.info("benchmark hmm_streams %s: fit %.4f s (one stream %.4f s), score "
                  "%.4f s (one stream %.4f s)", impl, multi.fit_s, single.fit_s,
                  multi.score_s, single.score_s)
@@ -619,7 +626,7 @@ def _lbg_benchmark(study: BenchmarkStudy, ctx: RunContext) -> list[Timing]:
     LBG(4, **refined).fit(X[:64])  # loads the refinement's compiled kernels, untimed
     timings, fitted = [], {}
     for impl, (label, options) in variants.items():
-        seconds, lbg = best_seconds(
+        seconds, lbg = study.timed(
             lambda kw=options: LBG(study.lbg_levels, random_state=seed, **kw).fit(X),
             study.lbg_repeats, warmup=False)
         fitted[impl] = (seconds, float(nearest(X, lbg.codebook_)[1].mean()))
@@ -634,7 +641,7 @@ def _lbg_benchmark(study: BenchmarkStudy, ctx: RunContext) -> list[Timing]:
         return timings
     from sklearn.cluster import KMeans
 
-    km_s, km = best_seconds(
+    km_s, km = study.timed(
         lambda: KMeans(study.lbg_levels, n_init=1, random_state=seed).fit(X),
         study.lbg_repeats, warmup=False)
     km_d = float(nearest(X, km.cluster_centers_)[1].mean())

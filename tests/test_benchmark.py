@@ -121,7 +121,8 @@ def test_without_references_our_timings_are_still_written(tmp_path):
     for name in ("hmmlearn", "sklearn"):
         (blocked / name).mkdir(parents=True)
         (blocked / name / "__init__.py").write_text(f"raise ImportError('no {name}')\n")
-    out, table, log = run_benchmark(tmp_path, pythonpath=str(blocked))
+    # the two parts that use the references (the others never import them)
+    out, table, log = run_benchmark(tmp_path, "study.parts=[hmm,lbg]", pythonpath=str(blocked))
     times = timings(table)
     assert not any("hmmlearn" in q or "kmeans" in q for q in times.index)
     assert {"hmm_batch/bakis/fit/numba_s", "hmm_long/ergodic/score/numpy_s",
@@ -134,10 +135,29 @@ def test_without_references_our_timings_are_still_written(tmp_path):
     assert (out / "figures" / "benchmark_times.png").exists()
 
 
+def test_a_timing_repeats_short_calls_until_they_add_up_to_min_seconds():
+    """Each call takes 1/64 s of the fake clock (read before and after it): with
+    min_seconds 0.05, four calls are timed after the warm-up (3/64 < 0.05 <= 4/64);
+    with more repeats than that, the repeats decide."""
+    ticks = iter(np.arange(0, 10_000) / 64)
+    calls = []
+
+    def fn():
+        calls.append(1)
+        return len(calls)
+
+    study = BenchmarkStudy(repeats=1, min_seconds=0.05)
+    seconds, last = study.timed(fn, clock=lambda: float(next(ticks)))
+    assert (seconds, last) == (1 / 64, 5)  # the warm-up and 4 timed calls
+    calls.clear()
+    assert study.timed(fn, repeats=8, clock=lambda: float(next(ticks)))[1] == 9
+
+
 @pytest.mark.parametrize("field, value", [("repeats", 0), ("lbg_dims", 1),
                                           ("lbg_levels", 10**6), ("sequence_length", 1),
                                           ("topologies", ["left"]), ("topologies", []),
-                                          ("em_iterations", 0), ("scaling_lengths", [1])])
+                                          ("em_iterations", 0), ("scaling_lengths", [1]),
+                                          ("min_seconds", -1.0)])
 def test_bad_settings_name_the_field(field, value):
     with pytest.raises(ValueError, match=f"study.{field}"):
         BenchmarkStudy(**{field: value})

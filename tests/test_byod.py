@@ -136,6 +136,15 @@ def run_inprocess(cwd: Path, study: str, *overrides):
     return run_dir
 
 
+def error_chain(exc: BaseException) -> str:
+    """An exception's message and those of its causes, as Hydra prints them."""
+    messages = []
+    while exc is not None:
+        messages.append(str(exc))
+        exc = exc.__cause__ or exc.__context__
+    return "\n".join(messages)
+
+
 def run_app(*args, cwd):
     env = dict(os.environ, MUJOCO_GL="egl", HYDRA_FULL_ERROR="0", XDG_CONFIG_HOME=str(cwd / ".config"),
                XDG_DATA_HOME=str(cwd / ".data"))

@@ -11,6 +11,7 @@ import numpy as np
 import pandas as pd
 import pytest
 from hydra import compose, initialize_config_dir
+from test_byod import error_chain, run_inprocess
 
 from hmmskill.io.cache import ArrayCache
 from hmmskill.io.recording import (
@@ -170,13 +171,23 @@ def test_driver_config_files_hold_the_library_presets():
     ("study.validation_roads=0", "study.validation_roads must be > 0"),
 ])
 def test_bad_driver_or_road_config_fails_before_work(tmp_path, override, message):
-    proc = run_app("study=driving", "scale=smoke", override,
-                   f"hydra.run.dir={tmp_path / 'run'}", f"cache_dir={tmp_path / 'cache'}",
-                   cwd=tmp_path)
-    assert proc.returncode != 0
-    assert message in proc.stderr
+    """Composed and run as the app does, in this process (the command line's one error
+    line and exit status are the next test's)."""
+    with pytest.raises(Exception) as raised:
+        run_inprocess(tmp_path, "driving", override)
+    assert message in error_chain(raised.value)
     assert not (tmp_path / "cache").exists()
     assert not (tmp_path / "run" / "results.csv").exists()
+
+
+def test_a_bad_driving_config_on_the_command_line_is_one_line_and_status_1(tmp_path):
+    proc = run_app("study=driving", "scale=smoke", "study.validation_roads=0",
+                   f"hydra.run.dir={tmp_path / 'run'}", f"cache_dir={tmp_path / 'cache'}",
+                   cwd=tmp_path)
+    assert proc.returncode == 1
+    assert "error: study.validation_roads must be > 0" in proc.stderr
+    assert "Traceback" not in proc.stderr
+    assert not (tmp_path / "cache").exists()
 
 
 def test_speed_ratio_rows_compare_each_model_with_its_driver_on_the_same_road(smoke_run):

@@ -10,6 +10,7 @@ import numpy as np
 import pandas as pd
 import pytest
 from hydra import compose, initialize_config_dir
+from test_byod import error_chain, run_inprocess
 
 from hmmskill.io.cache import ArrayCache
 from hmmskill.io.recording import read_row_counts
@@ -65,11 +66,13 @@ def test_scale_picks_sizes_and_an_override_beats_both():
     ],
 )
 def test_bad_overrides_fail_before_work_with_a_clear_message(tmp_path, override, message):
-    args = ["study=toy", "scale=smoke", override] if not override.startswith("study=") \
-        else [override, "scale=smoke"]
-    proc = run_app(*args, f"hydra.run.dir={tmp_path / 'run'}", cwd=tmp_path)
-    assert proc.returncode != 0
-    assert message in proc.stderr + proc.stdout
+    """Composed and run as the app does, in this process; the command line's one line
+    and status are ``test_a_users_mistake_is_one_line_without_a_traceback``'s."""
+    study, extra = (override.split("=", 1)[1], []) if override.startswith("study=") \
+        else ("toy", [override])
+    with pytest.raises(Exception) as raised:
+        run_inprocess(tmp_path, study, *extra)
+    assert message in error_chain(raised.value)
     assert not (tmp_path / "run").exists()  # no folder of a run that never started
 
 

@@ -16,6 +16,7 @@ long_length: ${scale:100000,10000}  # the long case: one sequence
 scaling_lengths: ${scale:[100000,1000000,10000000],[10000,100000]}  # scoring, linear time?
 n_streams: 7                     # paper 001's joint space: one stream per joint
 repeats: ${scale:5,2}            # timings are the best of this many calls
+min_seconds: ${scale:0.2,0.02}   # ... repeated until they add up to this many seconds
 lbg_vectors: ${scale:35000,4000}
 lbg_dims: 16                     # paper 001: 16 FFT amplitudes per window
 lbg_levels: ${scale:256,64}
