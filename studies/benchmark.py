@@ -31,7 +31,6 @@ import importlib
 import itertools
 import logging
 import os
-import resource
 import tempfile
 import time
 import warnings
@@ -519,14 +518,26 @@ def _compare(case: str, outcomes: dict[str, _Outcome], study: BenchmarkStudy,
 
 def _peak_rise_bytes(fn: Callable[[], object]) -> int | None:
     """An upper bound on the memory ``fn`` adds at its peak: the process's peak resident
-    set after the call less the resident set before it (None off Linux)."""
+    set after the call less the resident set before it (None off Linux).
+
+    The peak is the kernel's ``VmHWM``, this process's own. (``getrusage``'s
+    ``ru_maxrss`` is not: Linux carries it over fork and exec, so a benchmark started
+    from a large process, a test worker or a launcher, would read that one's peak.)"""
     try:
         with open("/proc/self/statm") as fh:
             before = int(fh.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
     except OSError:
         return None
     fn()
-    return max(0, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024 - before)
+    return max(0, _peak_resident_bytes() - before)
+
+
+def _peak_resident_bytes() -> int:
+    with open("/proc/self/status") as fh:
+        for line in fh:
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) * 1024  # kB
+    raise OSError("no VmHWM in /proc/self/status")
 
 
 def _scaling(study: BenchmarkStudy, ctx: RunContext) -> list[Timing]:

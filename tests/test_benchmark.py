@@ -96,12 +96,16 @@ def test_smoke_run_times_ours_against_the_references(tmp_path):
 def test_the_memory_bound_holds_what_a_call_allocates():
     """``_peak_rise_bytes`` is an upper bound: at least the bytes a call touches at once,
     and less than that for a call that allocates nothing (in a fresh process: the bound
-    of any call includes the process's earlier peak, here that of its imports)."""
+    of any call includes the process's earlier peak, here that of its imports), even
+    when the process was started by a larger one (Linux carries ``ru_maxrss`` over fork
+    and exec: this test's process holds 0.8 GB while it starts the measuring one)."""
     size = 600_000_000
     code = ("import numpy as np; from studies.benchmark import _peak_rise_bytes as rise; "
             f"print(rise(lambda: None), rise(lambda: np.ones({size} // 8).sum()))")
+    held = np.ones(800_000_000 // 8)  # resident: written by ones
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          timeout=300, cwd=Path(__file__).resolve().parents[1])
+    del held
     nothing, allocated = (int(v) for v in out.stdout.split())
     assert allocated >= 0.99 * size > nothing  # (ru_maxrss counts whole KiB)
 
