@@ -151,7 +151,52 @@ def _driving_speed(study: BenchmarkStudy, ctx: RunContext) -> list[Timing]:
                          f"driver stan, "
                          f"road queries) in {log_.wall_time:.2f} s on one core")
     return [Timing("sim/driving", "mujoco", log_.wall_time,
-                   f"{len(log_)} control steps at 50 Hz, 4 physics substeps each")]
+                   f"{len(log_)} control steps at 50 Hz, 4 physics substeps each"),
+            *_driving_step_parts(len(log_), log_.wall_time, ctx)]
+
+
+def _driving_step_parts(n_steps: int, whole: float, ctx: RunContext) -> list[Timing]:
+    """Where a control step's time goes: the car's physics (the Python tyre model and
+    MuJoCo's ``mj_step``, 4 substeps) and MuJoCo alone, each timed for ``n_steps`` steps
+    from a car rolling at 15 m/s with a fixed command; the rest of the drive's time is
+    the task's and the driver's Python (observations, road look-ups, preview)."""
+    import mujoco
+
+    from hmmskill.worlds.driving.car import CarPhysics, CarSpec
+
+    car = CarSpec()
+
+    def rolling():
+        physics = CarPhysics.from_spec(car)
+        physics.set_state(0.0, 0.0, 0.0, 15.0)
+        physics.set_command(0.01, 500.0)
+        return physics
+
+    physics = rolling()
+    started = time.perf_counter()
+    for _ in range(n_steps):
+        physics.step(car.n_sub_steps)
+    with_tyres = time.perf_counter() - started
+    physics = rolling()
+    model, data = physics.model.ptr, physics.data.ptr
+    started = time.perf_counter()
+    for _ in range(n_steps):
+        mujoco.mj_step(model, data, car.n_sub_steps)
+    bare = time.perf_counter() - started
+    for part, seconds in (("step", whole), ("physics", with_tyres), ("mj_step", bare)):
+        ctx.results.add(f"sim/driving/{part}_us_per_step", seconds / n_steps * 1e6,
+                        note="per 20 ms control step, one core: " + {
+                            "step": "the whole drive (driver, task, physics)",
+                            "physics": "tyre model in Python + MuJoCo, 4 substeps",
+                            "mj_step": "MuJoCo alone, 4 substeps"}[part])
+    ctx.results.add("sim/driving/python_share", 1 - bare / whole,
+                    note=f"of a drive's time, outside MuJoCo: tyre model "
+                         f"{(with_tyres - bare) / whole:.0%}, driver and task "
+                         f"{(whole - with_tyres) / whole:.0%}")
+    return [Timing("sim/driving_physics", "python_tyres", with_tyres,
+                   f"{n_steps} steps of the car's physics alone"),
+            Timing("sim/driving_physics", "mj_step", bare,
+                   f"{n_steps} steps of MuJoCo alone")]
 
 
 def _sm2_speed(study: BenchmarkStudy, ctx: RunContext) -> list[Timing]:

@@ -86,6 +86,13 @@ def test_smoke_run_times_ours_against_the_references(tmp_path):
     for quantity in ("lbg_distortion", "kmeans_distortion", "distortion_ratio"):
         assert value(f"lbg/64_levels/{quantity}") > 0
     assert table["paper"].isna().all()  # a benchmark has nothing in the papers to match
+    # a control step's parts: MuJoCo alone < the car's physics < the whole step
+    step, physics, bare = (value(f"sim/driving/{p}_us_per_step")
+                           for p in ("step", "physics", "mj_step"))
+    assert 0 < bare < physics < step
+    assert physics == pytest.approx(times["sim/driving_physics/python_tyres_s"] * 1e6
+                                    / (times["sim/driving/mujoco_s"] * 1e6 / step), rel=1e-9)
+    assert value("sim/driving/python_share") == pytest.approx(1 - bare / step, rel=1e-9)
 
     assert (out / "figures" / "benchmark_times.png").stat().st_size > 0
     counts = read_row_counts(out / "recording.rrd")
