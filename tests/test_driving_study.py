@@ -41,10 +41,13 @@ def run_app(*args, cwd):
                           capture_output=True, text=True, timeout=600)
 
 
-def smoke_study(tmp_path, *overrides, study="driving"):
-    """A study at smoke scale in tmp_path/run: its results table and its log."""
+def smoke_study(tmp_path, *overrides, study="driving", cache=None):
+    """A study at smoke scale in tmp_path/run: its results table and its log. ``cache``:
+    another run's cache, whose drives and models this one reuses where its settings
+    give the same keys (a cache never changes a number: see the rerun test)."""
+    cache = tmp_path / "cache" if cache is None else cache
     proc = run_app(f"study={study}", "scale=smoke", *overrides,
-                   f"hydra.run.dir={tmp_path / 'run'}", f"cache_dir={tmp_path / 'cache'}",
+                   f"hydra.run.dir={tmp_path / 'run'}", f"cache_dir={cache}",
                    cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr[-3000:]
     rows = pd.read_csv(tmp_path / "run" / "results.csv",
@@ -207,9 +210,11 @@ def test_speed_ratio_rows_compare_each_model_with_its_driver_on_the_same_road(sm
     assert "demonstrations done" in log  # the models trained on the perturbed drives
 
 
-def test_the_committee_of_the_candidates_is_validated_as_one_more_candidate(tmp_path):
+def test_the_committee_of_the_candidates_is_validated_as_one_more_candidate(tmp_path,
+                                                                          smoke_run):
     rows, log = smoke_study(tmp_path, "study.committee=true",
-                            "study.demonstrations.brake_stop_rate=3", "study.render_view=false")
+                            "study.demonstrations.brake_stop_rate=3", "study.render_view=false",
+                            cache=smoke_run.parent / "cache")
     for name in ("oliver", "stan"):
         note = rows.loc[f"cascade/{name}_model/chosen_candidate", "note"]
         tried = re.findall(r"(#\w+): (\d+) off-road, speed ([\d./]+)x", note)
@@ -223,16 +228,16 @@ def test_the_committee_of_the_candidates_is_validated_as_one_more_candidate(tmp_
                          rf".* of {name}'s", log)
 
 
-def test_dagger_adds_the_states_the_model_visits(tmp_path):
+def test_dagger_adds_the_states_the_model_visits(tmp_path, smoke_run):
     _, log = smoke_study(tmp_path, "study.dagger_iterations=1", "study.model_candidates=1",
-                         "study.render_view=false")
+                         "study.render_view=false", cache=smoke_run.parent / "cache")
     counts = [int(n) for n in re.findall(r"DAgger iteration 1: (\d+) samples",
                                                        log)]
     assert len(counts) == 2 and all(n > 2000 for n in counts)  # train_samples at smoke
 
 
-def test_model_selection_correlates_every_measure_with_fidelity(tmp_path):
-    rows, _ = smoke_study(tmp_path, study="model_selection")
+def test_model_selection_correlates_every_measure_with_fidelity(tmp_path, smoke_run):
+    rows, _ = smoke_study(tmp_path, study="model_selection", cache=smoke_run.parent / "cache")
     labels = {q.split("/")[1] + "/" + q.split("/")[2] for q in rows.index
               if q.startswith("candidate/")}
     assert len(labels) == 8  # 2 drivers x 2 previous-state sizes x 2 unit counts
