@@ -1,5 +1,10 @@
 """Fixtures that several test modules share."""
 
+import fcntl
+import os
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
@@ -15,3 +20,32 @@ def styles(tmp_path_factory):
     write_style_set(root / "fresh", "fresh", EXPERT, 8, 24.0, rng)
     write_style_set(root / "other", "other", OTHER, 8, 24.0, rng)
     return root
+
+
+SM2_SPACES = ("cartesian", "joint", "velocity")
+
+
+@pytest.fixture(scope="session")
+def sm2_smoke_runs(tmp_path_factory, worker_id):
+    """The three SM^2 studies at smoke scale from the command line, one after the other,
+    sharing one cache: space -> (run folder, the command's output). Made once per test
+    session, by whichever pytest-xdist worker asks first (the others wait on a lock),
+    for every module that reads them: the studies' own tests, the correction's, the
+    recordings'."""
+    base = tmp_path_factory.getbasetemp()
+    root = (base.parent if worker_id != "master" else base) / "sm2-smoke"  # this session's
+    root.mkdir(exist_ok=True)
+    env = dict(os.environ, MUJOCO_GL="egl", HYDRA_FULL_ERROR="1")
+    with open(root / ".lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes
+        if not (root / "done").exists():
+            for space in SM2_SPACES:
+                proc = subprocess.run(
+                    [sys.executable, "-m", "studies", f"study=sm2_{space}", "scale=smoke",
+                     f"hydra.run.dir={root / space}", f"cache_dir={root / 'cache'}"],
+                    cwd=root, env=env, capture_output=True, text=True, timeout=300)
+                assert proc.returncode == 0, proc.stderr[-3000:]
+                (root / f"{space}.out").write_text(proc.stdout + proc.stderr)
+            (root / "done").write_text("")
+    return {space: (root / space, (root / f"{space}.out").read_text())
+            for space in SM2_SPACES}

@@ -183,7 +183,7 @@ def test_a_simulator_benchmark_needs_only_a_function_in_the_list(tmp_path, monke
     tiny = BenchmarkStudy(n_symbols=8, n_sequences=3, sequence_length=20, long_length=50,
                           n_streams=2, repeats=1, lbg_vectors=200, lbg_levels=4,
                           lbg_repeats=1, em_iterations=2, scaling_lengths=[100, 1000],
-                          kernel_states=[2])
+                          kernel_states=[2], parts=["simulators"])
     with Recording(tmp_path / "recording.rrd", "test", "bench",
                    blueprint=benchmark.blueprint()) as recording:
         ctx = RunContext(tmp_path, 0, "smoke", ArrayCache(tmp_path / "cache", enabled=False),

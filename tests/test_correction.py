@@ -3,8 +3,6 @@ operator through it (hmmskill.worlds.sm2.closed_loop)."""
 
 import dataclasses
 import os
-import subprocess
-import sys
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # no display here; nothing below renders
 
@@ -276,16 +274,9 @@ def test_the_oracle_alarms_only_inside_planted_mistakes_and_keeps_them_from_the_
 
 
 @pytest.fixture(scope="module")
-def smoke(tmp_path_factory):
-    """study=sm2_velocity at smoke scale, with its own cache."""
-    root = tmp_path_factory.mktemp("correction")
-    env = dict(os.environ, MUJOCO_GL="egl", HYDRA_FULL_ERROR="1")
-    proc = subprocess.run(
-        [sys.executable, "-m", "studies", "study=sm2_velocity", "scale=smoke",
-         f"hydra.run.dir={root / 'run'}", f"cache_dir={root / 'cache'}"],
-        cwd=root, env=env, capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    return root / "run"
+def smoke(sm2_smoke_runs):
+    """study=sm2_velocity at smoke scale."""
+    return sm2_smoke_runs["velocity"][0]
 
 
 def test_study_rows_are_the_per_operation_table_and_only_alarmed_runs_are_simulated(smoke):

@@ -45,11 +45,14 @@ def workdir(tmp_path_factory):
 
 
 @pytest.mark.parametrize("study", list(STUDIES))
-def test_every_logged_entity_is_in_a_view_that_draws_it(workdir, study):
-    folder = workdir / study
-    folder.mkdir()
-    (folder / "ex").symlink_to(workdir / "ex")
-    run = run_inprocess(folder, study, f"cache_dir={workdir / 'cache'}", *STUDIES[study])
+def test_every_logged_entity_is_in_a_view_that_draws_it(workdir, study, sm2_smoke_runs):
+    if study.startswith("sm2_"):  # the session's smoke runs (the same settings as FAST)
+        run = sm2_smoke_runs[study.removeprefix("sm2_")][0]
+    else:
+        folder = workdir / study
+        folder.mkdir()
+        (folder / "ex").symlink_to(workdir / "ex")
+        run = run_inprocess(folder, study, f"cache_dir={workdir / 'cache'}", *STUDIES[study])
     path = run / "recording.rrd"
     entities = logged_entities(path)
     assert len(entities) >= 3

@@ -2,8 +2,6 @@
 real app at smoke scale (sharing one simulation cache)."""
 
 import os
-import subprocess
-import sys
 from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # nothing here renders; dm_control wants a GL
@@ -104,19 +102,9 @@ def test_bad_settings_fail_naming_the_field():
 
 
 @pytest.fixture(scope="module")
-def runs(tmp_path_factory):
+def runs(sm2_smoke_runs):
     """The three studies at smoke scale, one after the other, sharing one cache."""
-    root = tmp_path_factory.mktemp("sm2")
-    env = dict(os.environ, MUJOCO_GL="egl", HYDRA_FULL_ERROR="1")
-    out = {}
-    for space in SPACES:
-        proc = subprocess.run(
-            [sys.executable, "-m", "studies", f"study=sm2_{space}", "scale=smoke",
-             f"hydra.run.dir={root / space}", f"cache_dir={root / 'cache'}"],
-            cwd=root, env=env, capture_output=True, text=True, timeout=300)
-        assert proc.returncode == 0, proc.stderr[-3000:]
-        out[space] = (root / space, proc.stdout + proc.stderr)
-    return out
+    return sm2_smoke_runs
 
 
 def results(folder: Path) -> pd.DataFrame:
