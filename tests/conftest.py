@@ -26,14 +26,28 @@ SM2_SPACES = ("cartesian", "joint", "velocity")
 
 
 @pytest.fixture(scope="session")
-def sm2_smoke_runs(tmp_path_factory, worker_id):
+def session_root(tmp_path_factory, worker_id):
+    """A folder of this test session that every pytest-xdist worker shares (each
+    worker's own base folder is a child of it), or the base folder without workers."""
+    base = tmp_path_factory.getbasetemp()
+    return base.parent if worker_id != "master" else base
+
+
+@pytest.fixture(scope="session")
+def sigma_studies_cache(session_root):
+    """One cache for the session's sigma studies (sensitivity, measures), whichever
+    workers run them: their smoke models are trained once."""
+    return session_root / "sigma_studies_cache"
+
+
+@pytest.fixture(scope="session")
+def sm2_smoke_runs(session_root):
     """The three SM^2 studies at smoke scale from the command line, one after the other,
     sharing one cache: space -> (run folder, the command's output). Made once per test
     session, by whichever pytest-xdist worker asks first (the others wait on a lock),
     for every module that reads them: the studies' own tests, the correction's, the
     recordings'."""
-    base = tmp_path_factory.getbasetemp()
-    root = (base.parent if worker_id != "master" else base) / "sm2-smoke"  # this session's
+    root = session_root / "sm2-smoke"
     root.mkdir(exist_ok=True)
     env = dict(os.environ, MUJOCO_GL="egl", HYDRA_FULL_ERROR="1")
     with open(root / ".lock", "w") as lock:

@@ -148,10 +148,9 @@ def test_driver_variants_change_only_their_settings():
 
 # ------------------------------------------------------------------ the study at smoke
 @pytest.fixture(scope="module")
-def rows(tmp_path_factory):
+def rows(tmp_path_factory, sigma_studies_cache):
     tmp = tmp_path_factory.mktemp("measures")
-    # one cache for this session's sigma studies: the smoke models are trained once
-    cache = tmp_path_factory.getbasetemp() / "sigma_studies_cache"
+    cache = sigma_studies_cache  # shared with the sensitivity tests
     env = dict(os.environ, MUJOCO_GL="egl")
     proc = subprocess.run([sys.executable, "-m", "studies", "study=measures", "scale=smoke",
                            f"hydra.run.dir={tmp / 'run'}", f"cache_dir={cache}"],

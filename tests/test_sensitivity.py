@@ -11,9 +11,8 @@ import pandas as pd
 import pytest
 
 
-def smoke(tmp_path_factory, study):
+def smoke(tmp_path_factory, study, cache):
     tmp = tmp_path_factory.mktemp(study)
-    cache = tmp_path_factory.getbasetemp() / "sigma_studies_cache"  # shared with measures
     env = dict(os.environ, MUJOCO_GL="egl")
     proc = subprocess.run([sys.executable, "-m", "studies", f"study={study}", "scale=smoke",
                            f"hydra.run.dir={tmp / 'run'}", f"cache_dir={cache}"],
@@ -25,8 +24,8 @@ def smoke(tmp_path_factory, study):
 
 
 @pytest.fixture(scope="module")
-def run(tmp_path_factory):
-    return smoke(tmp_path_factory, "sensitivity")
+def run(tmp_path_factory, sigma_studies_cache):
+    return smoke(tmp_path_factory, "sensitivity", sigma_studies_cache)  # shared with measures
 
 
 def value(rows, quantity):
@@ -99,10 +98,10 @@ def test_training_spread_is_the_range_over_random_starts(run):
     assert max(spreads) > 0  # the random start was varied
 
 
-def test_base_setting_reproduces_the_toy_study(tmp_path_factory, run):
+def test_base_setting_reproduces_the_toy_study(tmp_path_factory, run, sigma_studies_cache):
     """The same seed, inputs, codebook and HMM start as study=toy: the same sigma."""
     rows, _ = run
-    toy_rows, _ = smoke(tmp_path_factory, "toy")
+    toy_rows, _ = smoke(tmp_path_factory, "toy", sigma_studies_cache)
     for name in ("system_fresh", "model1", "model2", "model3"):
         assert value(rows, f"sensitivity/init/0/toy/{name}/system") == \
             pytest.approx(value(toy_rows, f"sigma/{name}"), rel=1e-9)
