@@ -45,6 +45,7 @@ hydra:
         data.outlier_ratio=1e6      a sample this many robust spreads from its median is an error (null: accept)
         data.names=[time,a,b]       column names of unnamed .npy / 2-D .npz arrays
         data.skip_short=false       true: skip files shorter than one window
+        data.window_seconds=0.32    the encoder's window in seconds (needs the time column)
         data.labels=FILE            rank: CSV of trajectory (file stem), label
         data.good=[smooth]          rank: the label values that count as good
         Files: .csv (with a header), .parquet, .npz, .npy; one file is one trajectory.

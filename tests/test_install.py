@@ -101,6 +101,7 @@ def test_help_lists_studies_scale_data_keys_and_outputs(installed):
         assert f"\n  {study} " in text, study  # each study with a line of its own
     for key in ("scale=paper", "scale=smoke", "data.source=", "+data.compare.NAME=",
                 "data.columns=", "data.time_column=", "data.labels=", "data.good=",
+                "data.window_seconds=",
                 "outputs/runs/", "outputs/multirun/", "results.csv", "recording.rrd"):
         assert key in text, key
     assert "powered by Hydra" not in text  # not Hydra's default template
