@@ -156,9 +156,10 @@ def spread_figure(long: pd.DataFrame, study: str, overrides_of: dict[str, tuple]
     n_runs = data.groupby("group")["run"].nunique()
     dropped = (f"; {len(constant)} {'quantity' if len(constant) == 1 else 'quantities'} "
                "the same in every run not drawn") if constant else ""
+    counts = list(n_runs.reindex(groups))
+    runs = "run" if counts == [1] else "runs"
     fig.suptitle(f"{study}: ours across seeds{' beside the paper' * with_paper} "
-                 f"({', '.join(str(n) for n in n_runs.reindex(groups))} runs per group"
-                 f"{dropped})", y=1.0)
+                 f"({', '.join(str(n) for n in counts)} {runs} per group{dropped})", y=1.0)
     fig.tight_layout()
     return fig
 

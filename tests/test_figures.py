@@ -108,6 +108,7 @@ def test_a_summary_figure_shows_findings_as_shares_and_leaves_constants_out():
     one = spread_figure(pd.DataFrame([r for r in rows if r["seed"] == 0]), "s",
                         {"g": ("study=s",)})
     assert len([ax for ax in one.axes if ax.get_visible()]) == 5
+    assert "(1 run per group)" in one._suptitle.get_text()
     plt.close(one)
 
 
