@@ -251,8 +251,8 @@ class Config:
     seed: int = 0
     cache_dir: str = "outputs/cache"
     use_cache: bool = True
-    #: an own-data study's files (``data.source=...``); the study reads them as
-    #: ``study.data`` (``${data}`` in its YAML). None for the papers' studies.
+    #: an own-data study's files (``data.source=...``); ``settings`` hands them to the
+    #: study as ``study.data``. None for the papers' studies.
     data: Any = None
 
     def __post_init__(self):
@@ -330,6 +330,3 @@ def register() -> None:
         cs.store(group="schema/study", name=name, node=_composed_type(module.SCHEMA))
         if data_type(module.SCHEMA) is not None:
             cs.store(group="schema/data", name=name, node=data_type(module.SCHEMA))
-        data = {f.name: f for f in dataclasses.fields(module.SCHEMA)}.get("data")
-        if data is not None:
-            cs.store(group="schema/data", name=name, node=data.default_factory)

@@ -59,6 +59,13 @@ def _title(quantity: str, extra: str = "") -> str:
     return "\n".join((lines + textwrap.wrap(extra, 40))[:4])
 
 
+def _legend_below(fig, handles, ncol: int, fontsize: int) -> None:
+    """The figure's legend below its panels (``save_figure`` saves the whole drawing),
+    where it covers none."""
+    fig.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, 0.0), ncol=ncol,
+               fontsize=fontsize, frameon=False)
+
+
 def _distinct_overrides(overrides: list[tuple[str, ...]]) -> list[str]:
     """Each group's overrides that not every group shares, keys shortened (x labels)."""
     common = set.intersection(*(set(o) for o in overrides)) if overrides else set()
@@ -150,9 +157,7 @@ def spread_figure(long: pd.DataFrame, study: str, overrides_of: dict[str, tuple]
         plt.Line2D([], [], color="tab:blue", marker="o", ls="", label="ours, one seed")] + [
         plt.Line2D([], [], color="tab:blue", marker="|", ms=10, ls="", alpha=0.5,
                    label="its interval (the run's bootstrap)")] * with_intervals
-    # below the panels (``save_figure`` saves the whole drawing), where it covers none
-    fig.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, 0.0),
-               ncol=len(handles), fontsize=8, frameon=False)
+    _legend_below(fig, handles, ncol=len(handles), fontsize=8)
     n_runs = data.groupby("group")["run"].nunique()
     dropped = (f"; {len(constant)} {'quantity' if len(constant) == 1 else 'quantities'} "
                "the same in every run not drawn") if constant else ""
@@ -232,8 +237,7 @@ def sweep_figure(long: pd.DataFrame, study: str, key: str, overrides_of: dict[st
     if len(families) > 1:
         handles += [plt.Line2D([], [], color=colours[i % len(colours)], lw=2.2, label=f)
                     for i, f in enumerate(families)]
-    fig.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, 0.0),
-               ncol=min(len(handles), 4), fontsize=7, frameon=False)
+    _legend_below(fig, handles, ncol=min(len(handles), 4), fontsize=7)
     fig.suptitle(f"{study}: headline quantities against {key}", y=1.0)
     fig.tight_layout()
     return fig

@@ -49,9 +49,9 @@ class Recording:
                                  columns=rr.Scalars.columns(scalars=values))
         finite = values[np.isfinite(values)]
         if finite.size:
-            low, high = self.extents.get(entity.strip("/"), (np.inf, -np.inf))
-            self.extents[entity.strip("/")] = (min(low, float(finite.min())),
-                                               max(high, float(finite.max())))
+            name = entity.strip("/")
+            low, high = self.extents.get(name, (np.inf, -np.inf))
+            self.extents[name] = (min(low, float(finite.min())), max(high, float(finite.max())))
 
     def poses(self, entity: str, translations, quaternions_wxyz=None, steps=None,
               timeline: str = "step", seconds_per_step: float | None = None) -> None:
@@ -139,7 +139,9 @@ def legend_room(blueprint: rrb.Blueprint, extents: dict[str, tuple[float, float]
     (``extents``: entity -> lowest, highest) plus room on top for a legend of one row per
     series: the legend then sits over empty space. A view with more series than
     ``MAX_LEGEND_ROWS`` shows no legend; a view that sets its own axis is left alone."""
-    for view in _time_series_views(blueprint):
+    for view in _views(blueprint):
+        if not isinstance(view, rrb.TimeSeriesView):
+            continue
         summary = blueprint_views_of(view)
         shown = [e for e in extents if view_shows(summary, e, {"Scalars"})]
         if not shown or "ScalarAxis" in view.properties:
@@ -158,15 +160,15 @@ def legend_room(blueprint: rrb.Blueprint, extents: dict[str, tuple[float, float]
     return blueprint
 
 
-def _time_series_views(blueprint: rrb.Blueprint) -> list[rrb.TimeSeriesView]:
+def _views(blueprint: rrb.Blueprint) -> list:
+    """Every view of a blueprint, containers opened, in their order."""
     views, stack = [], [blueprint.root_container]
     while stack:
         item = stack.pop()
         if hasattr(item, "origin"):
-            if isinstance(item, rrb.TimeSeriesView):
-                views.append(item)
+            views.append(item)
         else:
-            stack.extend(item.contents)
+            stack.extend(reversed(list(item.contents)))
     return views
 
 
@@ -212,14 +214,7 @@ def logged_entities(path: str | os.PathLike) -> dict[str, dict[str, set[str]]]:
 
 def blueprint_views(blueprint: rrb.Blueprint) -> list[tuple[str, str, list[str]]]:
     """(kind, origin, content rules) of every view in a blueprint, containers opened."""
-    views, stack = [], [blueprint.root_container]
-    while stack:
-        item = stack.pop()
-        if hasattr(item, "origin"):
-            views.append(blueprint_views_of(item))
-        else:
-            stack.extend(reversed(list(item.contents)))
-    return views
+    return [blueprint_views_of(view) for view in _views(blueprint)]
 
 
 def blueprint_views_of(view) -> tuple[str, str, list[str]]:
