@@ -524,6 +524,26 @@ class CascadeNetwork:
                             for u in self.units_]
         self._fast_out = out_h.tolist()
 
+    def fast_path(self) -> dict[str, np.ndarray]:
+        """``predict_one``'s folded weights as arrays, for a compiled closed loop
+        (``hmmskill.worlds.driving._compiled``) that repeats its arithmetic exactly.
+
+        ``x`` (units + outputs, inputs) and ``bias``: every unit's input part and the
+        outputs' input part on raw x; ``codes``: each unit's activation
+        (:data:`hmmskill._ndekf.ACTIVATION_CODES`); ``hidden`` (units, units): row j holds
+        unit j's weights on the earlier units; ``out`` (outputs, units): the outputs'
+        weights on the units (raw output scale).
+        """
+        self._check_fitted()
+        n_units = len(self.units_)
+        hidden = np.zeros((n_units, n_units))
+        for j, unit in enumerate(self.units_):
+            hidden[j, :j] = unit.hidden_weights
+        return {"x": self._fast_x, "bias": self._fast_bias,
+                "codes": np.array([ACTIVATION_CODES[name] for name in self.activations_],
+                                  dtype=np.int64),
+                "hidden": hidden, "out": np.array(self._fast_out).reshape(self.n_outputs_, n_units)}
+
     def _check_fitted(self) -> None:
         if not hasattr(self, "units_"):
             raise not_fitted("CascadeNetwork is not fitted: call fit(X, Y) first")

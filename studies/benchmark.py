@@ -139,27 +139,55 @@ class Timing:
 
 
 def _driving_speed(study: BenchmarkStudy, ctx: RunContext) -> list[Timing]:
-    """Simulated driving against the clock (issue: >= 20x faster than real time)."""
+    """The driving simulator against the clock: one drive in the dm_control loop (Python
+    per step, the reference) and in the compiled loop (the same drive, bitwise), one
+    core each; then one car per core driven at once on threads (the compiled loop
+    releases the GIL), as car-seconds simulated per second."""
+    from concurrent.futures import ThreadPoolExecutor
+
     from hmmskill.worlds.driving import Road, RoadSpec, drive, make_driver
 
     n_steps = int(round(study.sim_drive_minutes * 60 * 50))
     road = Road.random(RoadSpec(), ctx.seed_for("bench/road"))
-    log_ = drive(road, make_driver("stan"), n_steps, ctx.seed_for("bench/drive"))
-    simulated = len(log_) / 50.0
-    ctx.results.add("sim/driving/realtime_factor", simulated / log_.wall_time,
-                    note=f"target >= 20; {simulated / 60:.1f} min of driving (MuJoCo car, "
-                         f"driver stan, "
-                         f"road queries) in {log_.wall_time:.2f} s on one core")
-    return [Timing("sim/driving", "mujoco", log_.wall_time,
-                   f"{len(log_)} control steps at 50 Hz, 4 physics substeps each"),
-            *_driving_step_parts(len(log_), log_.wall_time, ctx)]
+    seed = ctx.seed_for("bench/drive")
+    drive(road, make_driver("stan"), 50, seed, engine="compiled")  # load or compile it
+    logs = {engine: drive(road, make_driver("stan"), n_steps, seed, engine=engine)
+            for engine in ("dm_control", "compiled")}
+    timings = []
+    for engine, log_ in logs.items():
+        simulated = len(log_) / 50.0
+        ctx.results.add(f"sim/driving/{engine}/realtime_factor", simulated / log_.wall_time,
+                        note=f"{simulated / 60:.1f} min of driving (MuJoCo car, driver stan, "
+                             f"road queries) in {log_.wall_time:.2f} s on one core")
+        ctx.results.add(f"sim/driving/{engine}/step_us_per_step",
+                        log_.wall_time / len(log_) * 1e6,
+                        note="per 20 ms control step (driver, task, physics), one core")
+        timings.append(Timing("sim/driving", engine, log_.wall_time,
+                              f"{len(log_)} control steps at 50 Hz, 4 physics substeps each"))
+    ctx.results.add("sim/driving/compiled_speedup",
+                    logs["dm_control"].wall_time / logs["compiled"].wall_time,
+                    note="the dm_control loop's time over the compiled loop's, same drive")
+    n_cars = os.cpu_count() or 1
+    roads = [Road.random(RoadSpec(), ctx.seed_for(f"bench/road{i}")) for i in range(n_cars)]
+    started = time.perf_counter()
+    with ThreadPoolExecutor(n_cars) as pool:
+        batch = list(pool.map(lambda r: drive(r, make_driver("stan"), n_steps, seed), roads))
+    wall = time.perf_counter() - started
+    ctx.results.add("sim/driving/batched/car_seconds_per_second",
+                    sum(len(log_) for log_ in batch) / 50.0 / wall,
+                    note=f"{n_cars} cars on {n_cars} threads at once, compiled loop")
+    timings.append(Timing("sim/driving_batched", f"{n_cars}_threads", wall,
+                          f"{n_cars} drives of {n_steps} steps at once"))
+    return timings + _driving_step_parts(len(logs["dm_control"]), logs["dm_control"].wall_time,
+                                         ctx)
 
 
 def _driving_step_parts(n_steps: int, whole: float, ctx: RunContext) -> list[Timing]:
-    """Where a control step's time goes: the car's physics (the Python tyre model and
-    MuJoCo's ``mj_step``, 4 substeps) and MuJoCo alone, each timed for ``n_steps`` steps
-    from a car rolling at 15 m/s with a fixed command; the rest of the drive's time is
-    the task's and the driver's Python (observations, road look-ups, preview)."""
+    """Where a control step of the dm_control loop goes: the car's physics (the Python
+    tyre model and MuJoCo's ``mj_step``, 4 substeps) and MuJoCo alone, each timed for
+    ``n_steps`` steps from a car rolling at 15 m/s with a fixed command; the rest of the
+    drive's time is the task's and the driver's Python (observations, road look-ups,
+    preview)."""
     import mujoco
 
     from hmmskill.worlds.driving.car import CarPhysics, CarSpec
@@ -183,14 +211,13 @@ def _driving_step_parts(n_steps: int, whole: float, ctx: RunContext) -> list[Tim
     for _ in range(n_steps):
         mujoco.mj_step(model, data, car.n_sub_steps)
     bare = time.perf_counter() - started
-    for part, seconds in (("step", whole), ("physics", with_tyres), ("mj_step", bare)):
+    for part, seconds in (("physics", with_tyres), ("mj_step", bare)):
         ctx.results.add(f"sim/driving/{part}_us_per_step", seconds / n_steps * 1e6,
                         note="per 20 ms control step, one core: " + {
-                            "step": "the whole drive (driver, task, physics)",
                             "physics": "tyre model in Python + MuJoCo, 4 substeps",
                             "mj_step": "MuJoCo alone, 4 substeps"}[part])
-    ctx.results.add("sim/driving/python_share", 1 - bare / whole,
-                    note=f"of a drive's time, outside MuJoCo: tyre model "
+    ctx.results.add("sim/driving/dm_control/python_share", 1 - bare / whole,
+                    note=f"of the dm_control loop's time, outside MuJoCo: tyre model "
                          f"{(with_tyres - bare) / whole:.0%}, driver and task "
                          f"{(whole - with_tyres) / whole:.0%}")
     return [Timing("sim/driving_physics", "python_tyres", with_tyres,

@@ -88,11 +88,19 @@ def test_smoke_run_times_ours_against_the_references(tmp_path):
     assert table["paper"].isna().all()  # a benchmark has nothing in the papers to match
     # a control step's parts: MuJoCo alone < the car's physics < the whole step
     step, physics, bare = (value(f"sim/driving/{p}_us_per_step")
-                           for p in ("step", "physics", "mj_step"))
+                           for p in ("dm_control/step", "physics", "mj_step"))
     assert 0 < bare < physics < step
     assert physics == pytest.approx(times["sim/driving_physics/python_tyres_s"] * 1e6
-                                    / (times["sim/driving/mujoco_s"] * 1e6 / step), rel=1e-9)
-    assert value("sim/driving/python_share") == pytest.approx(1 - bare / step, rel=1e-9)
+                                    / (times["sim/driving/dm_control_s"] * 1e6 / step),
+                                    rel=1e-9)
+    assert value("sim/driving/dm_control/python_share") == pytest.approx(1 - bare / step,
+                                                                         rel=1e-9)
+    # the compiled loop: the same drive, its time beside the reference's
+    assert value("sim/driving/compiled_speedup") == pytest.approx(
+        times["sim/driving/dm_control_s"] / times["sim/driving/compiled_s"], rel=1e-9)
+    assert value("sim/driving/compiled/realtime_factor") == pytest.approx(
+        0.02 * 1e6 / value("sim/driving/compiled/step_us_per_step"), rel=1e-9)
+    assert value("sim/driving/batched/car_seconds_per_second") > 0
 
     assert (out / "figures" / "benchmark_times.png").stat().st_size > 0
     counts = read_row_counts(out / "recording.rrd")

@@ -3,6 +3,8 @@
 `road` builds and queries roads, `car` is the dm_control domain (MJCF, Physics, Task,
 environment factory), `drivers` holds the synthetic Oliver and Stan, `perturb` disturbs demonstrations
 (DART), `drive` runs and logs drives and adapts learned models, `render` draws the driver's view.
+`_compiled` is `drive`'s loop in compiled code: the same drive, bitwise, about 20 times
+faster than stepping the dm_control environment from Python, which stays the reference.
 """
 
 import os

@@ -20,9 +20,13 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from hmmskill.io.progress import progress
+from hmmskill.worlds.driving import _compiled
 from hmmskill.worlds.driving.car import CarSpec, TaskSpec, make_environment
+from hmmskill.worlds.driving.drivers import Driver
 from hmmskill.worlds.driving.perturb import Perturbation, Perturber
 from hmmskill.worlds.driving.road import Road
+
+ENGINES = ("auto", "compiled", "dm_control")
 
 
 @dataclass
@@ -90,7 +94,7 @@ class DriveLog:
 
 def drive(road: Road, controller, n_steps: int, seed, car: CarSpec = CarSpec(),
           task: TaskSpec = TaskSpec(), perturbation: Perturbation | None = None,
-          labeller=None) -> DriveLog:
+          labeller=None, engine: str = "auto") -> DriveLog:
     """Drive `road` for `n_steps` control steps (fewer if the road ends first).
 
     `controller` has `reset(rng)` and `__call__(observation) -> (delta, pedal)`, and
@@ -103,9 +107,21 @@ def drive(road: Road, controller, n_steps: int, seed, car: CarSpec = CarSpec(),
     own (DART). With `labeller`, a
     second controller sees the same observations and its commands are the labels while
     `controller` drives (DAgger).
+
+    `engine`: "dm_control" steps the dm_control environment from Python, for any
+    controller (the reference); "compiled" runs the same steps in compiled code
+    (`_compiled`, bitwise the same drive, several times faster) for a synthetic
+    `Driver` or a `ModelDriver` over a `CascadeNetwork`, without a labeller; "auto"
+    (the default) takes the compiled loop where it applies.
     """
     if int(n_steps) != n_steps or n_steps < 1:
         raise ValueError(f"n_steps must be an integer >= 1, got {n_steps!r}")
+    if engine not in ENGINES:
+        raise ValueError(f"engine must be one of {ENGINES}, got {engine!r}")
+    unsupported = _not_compilable(controller, labeller)
+    if engine == "compiled" and unsupported:
+        raise ValueError(f"engine='compiled' cannot drive this: {unsupported}; "
+                         f"use engine='dm_control'")
     task_seed, controller_seed, perturb_seed, labeller_seed = \
         np.random.SeedSequence(seed).generate_state(4)
     env = make_environment(road, car, task, seed=int(task_seed))
@@ -118,6 +134,9 @@ def drive(road: Road, controller, n_steps: int, seed, car: CarSpec = CarSpec(),
         labeller.reset(np.random.default_rng(labeller_seed))
     start = time.perf_counter()
     timestep = env.reset()
+    if engine != "dm_control" and not unsupported:
+        return _drive_compiled(env, controller, n_steps, perturbation,
+                               np.random.default_rng(perturb_seed), start)
     n_preview = task.preview_points
     cols = {name: np.empty(n_steps) for name in (
         "delta", "pedal", "omega", "v_xi", "v_eta", "x", "y", "yaw", "s",
@@ -159,6 +178,67 @@ def drive(road: Road, controller, n_steps: int, seed, car: CarSpec = CarSpec(),
     return DriveLog(t=dt * np.arange(n), preview=preview[:n], off_road=off_road[:n],
                     off_road_events=env.task.off_road_events, resets=env.task.resets,
                     wall_time=wall, **trimmed)
+
+
+def _not_compilable(controller, labeller) -> str:
+    """Why the compiled loop cannot run this drive ("" if it can)."""
+    if labeller is not None:
+        return "a labeller (DAgger) is given"
+    if type(controller) is Driver:
+        return ""
+    if type(controller) is not ModelDriver:
+        return f"the controller is a {type(controller).__name__}"
+    if controller.keep_features:
+        return "the ModelDriver keeps its features"
+    if not callable(getattr(controller.model, "fast_path", None)):
+        return f"the ModelDriver's model is a {type(controller.model).__name__}"
+    return ""
+
+
+def _drive_compiled(env, controller, n_steps: int, perturbation: Perturbation | None,
+                    perturber_rng: np.random.Generator, start: float) -> DriveLog:
+    """`drive`'s loop in compiled code, from the environment just reset."""
+    physics, task = env.physics, env.task
+    road, car, spec = task.road, task.car, task.spec
+    data = physics.data.ptr
+    ts = np.array([task._s, task._offset, task._off_road, task._left_road], dtype=float)
+    counts = np.array([task.off_road_events, task.resets], dtype=np.int64)
+    cols = np.empty((len(_compiled.COLUMNS), n_steps))
+    preview = np.empty((n_steps, spec.preview_points, 2))
+    off_road = np.empty(n_steps, dtype=bool)
+    empty_f, empty_i = np.empty(0), np.empty(0, dtype=np.int64)
+    if isinstance(controller, Driver):
+        kind, (driver, modes, delay) = 0, _compiled.driver_settings(controller.params,
+                                                                    controller.dt)
+        driver_rng = controller._rng
+        net = {"x": np.empty((2, 0)), "bias": np.empty(2), "codes": empty_i,
+               "hidden": np.empty((0, 0)), "out": np.empty((2, 0))}
+        n_prev_states, n_prev_commands = 0, 1
+    else:
+        kind, driver, modes, delay, driver_rng = 1, empty_f, empty_i, 0, perturber_rng
+        net = controller.model.fast_path()
+        n_prev_states, n_prev_commands = controller.n_prev_states, controller.n_prev_commands
+    with physics.check_invalid_state():
+        n = _compiled.run(
+            physics.model.ptr._address, data._address, data.qpos, data.qvel,
+            data.qfrc_applied, data.userdata,
+            (road.segment_s, road.curvatures, road.segment_x, road.segment_y,
+             road.segment_heading), road.lengths,
+            _compiled.car_settings(car), car.n_sub_steps,
+            _compiled.task_settings(spec, task.max_offset), spec.reset_off_road,
+            spec.curvature_spacing * np.arange(spec.curvature_points), ts, counts,
+            kind, driver, modes, delay, driver_rng,
+            np.ascontiguousarray(net["x"]), net["bias"], net["codes"],
+            np.ascontiguousarray(net["hidden"]), np.ascontiguousarray(net["out"]),
+            n_prev_states, n_prev_commands,
+            _compiled.perturbation_settings(perturbation, car.control_timestep),
+            perturber_rng, cols, preview, off_road)
+    wall = time.perf_counter() - start
+    physics.free()
+    columns = {name: cols[i, :n].copy() for i, name in enumerate(_compiled.COLUMNS)}
+    return DriveLog(t=car.control_timestep * np.arange(n), preview=preview[:n],
+                    off_road=off_road[:n], off_road_events=int(counts[0]),
+                    resets=int(counts[1]), wall_time=wall, **columns)
 
 
 def _history_size(n_prev_states: int, n_prev_commands: int) -> int:
