@@ -19,10 +19,13 @@ the output layer's input row). So ``A^-1`` is a diagonal plus a rank-one matrix
 (inverted by Sherman-Morrison, for any number of outputs), and each update of ``P_i``
 is a rank-one downdate ``t t^T``, written with ``t = sqrt(s) P_i g`` so that a
 symmetric ``P_i`` stays exactly symmetric. A step costs ``O(n_i^2)`` per group, and
-reads each ``P_i`` once: the downdate is fused with the next sample's ``P_i g``
-(about 7 us per candidate and sample at ``n_h = 82``, two outputs, one core).
-Candidates run one after another on one thread, each one's covariances staying in
-cache; compiled code is cached next to this file after the first call.
+reads each ``P_i`` once: the downdate is fused with the next sample's ``P_i g`` (about
+5.5 us per candidate and sample at ``n_h = 82``, two outputs, one core). That pass takes
+rows four at a time, on a copy of ``P_i`` with a fixed row stride, so each entry of
+``P_i g`` is loaded and stored once per four rows; it still adds the rows' terms one
+after another, so the results equal row-at-a-time code's bit for bit. Candidates run
+one after another on one thread, each one's covariances staying in cache; compiled
+code is cached next to this file after the first call.
 
 Weight layout (arrays only; the estimator lives in :mod:`hmmskill.cascade`): the
 hidden unit's input row is ``g = [features, 1]`` (``n_h`` entries), the output layer's
@@ -129,18 +132,61 @@ def _symmetric_matvec(P, x, out):
             out[j] += xi * row[j]
 
 
+_W = 136
+"""Row stride of the kernel's working copies of the covariances. A constant lets the
+compiler prove that the rows of a block never overlap; with the array's own stride it
+checks at run time instead, hoists that check out of the row loop, where it always
+fails, and runs the blocked loop unvectorized. Groups of more than ``_W`` weights keep
+their own stride and go one row at a time."""
+
+
 @njit(cache=True, inline="always")
 def _downdate_matvec(P, t, q, x, out):
     """``P <- P - t t^T + q I``, then ``out <- P x``, in one pass over ``P``.
 
     Each entry changes by ``t_i t_j``, the same product as its mirror, so a symmetric
     P stays exactly symmetric. Fusing the next sample's product into the update reads
-    P once per step instead of twice.
+    P once per step instead of twice. ``P`` is the leading ``n x n`` block of a
+    C-contiguous array whose rows are ``_W`` long (or longer, if ``n > _W``).
+
+    Rows go four at a time, so each ``out[j]`` is loaded and stored once per block; it
+    still adds the rows' terms one after another in ascending order, as row-at-a-time
+    code would. The block's four diagonal columns, where ``q`` enters right after the
+    row's own term, are summed again in that order afterwards.
     """
     n = t.size
     for j in range(n):
         out[j] = 0.0
-    for i in range(n):
+    # Rows longer than _W (n > _W) all take the row-at-a-time loop below.
+    nb = n - n % 4 if P.shape[1] == _W else 0
+    f = P.reshape(P.size)  # row i + k of a block starts at (i + k) * _W
+    for i in range(0, nb, 4):
+        t0, t1, t2, t3 = t[i], t[i + 1], t[i + 2], t[i + 3]
+        x0, x1, x2, x3 = x[i], x[i + 1], x[i + 2], x[i + 3]
+        before = (out[i], out[i + 1], out[i + 2], out[i + 3])
+        b = i * _W
+        for j in range(n):
+            tj = t[j]
+            p0 = f[b + j] - t0 * tj
+            p1 = f[b + _W + j] - t1 * tj
+            p2 = f[b + 2 * _W + j] - t2 * tj
+            p3 = f[b + 3 * _W + j] - t3 * tj
+            f[b + j] = p0
+            f[b + _W + j] = p1
+            f[b + 2 * _W + j] = p2
+            f[b + 3 * _W + j] = p3
+            out[j] = out[j] + x0 * p0 + x1 * p1 + x2 * p2 + x3 * p3
+        for c in range(4):
+            acc = before[c]
+            for k in range(4):
+                xk = x[i + k]
+                acc += xk * P[i + k, i + c]
+                if k == c:
+                    acc += q * xk
+            out[i + c] = acc
+        for c in range(4):
+            P[i + c, i + c] += q
+    for i in range(nb, n):
         ti = t[i]
         xi = x[i]
         row = P[i]
@@ -198,35 +244,40 @@ def ndekf_train(design, targets, order, codes, w_hidden, w_out, P_hidden, P_out,
     dv = np.empty(m)
     a_e = np.empty(m)
     a_kk = np.empty(m)
+    # Working copies of each candidate's covariances, rows _W long (see _W).
+    Ph = np.zeros((n_h, max(n_h, _W)))
+    Po = np.zeros((m, n_o, max(n_o, _W)))
     for c in range(n_c):
         code = codes[c]
         wh = w_hidden[c]
         wo = w_out[c]
-        Ph = P_hidden[c]
-        Po = P_out[c]
+        Ph[:, :n_h] = P_hidden[c]
+        Po[:, :, :n_o] = P_out[c]
         fp = _unit_input(design, order[0], wh, code, n_h, d, phi)
-        _symmetric_matvec(Ph, design[order[0]], u_h)
+        _symmetric_matvec(P_hidden[c], design[order[0]], u_h)
         for k in range(m):
-            _symmetric_matvec(Po[k], phi, u_o[k])
+            _symmetric_matvec(P_out[c, k], phi, u_o[k])
         for t in range(order.size):
             row = order[t]
             g = design[row]
             # On entry: phi, fp and u = P g, P phi at this sample and current weights.
-            # Prior output error and the Jacobian factors.
+            # Prior output error, the Jacobian factors, g^T P g and phi^T P_k phi. Each
+            # sum runs in index order; independent ones share a loop so that their
+            # latencies overlap.
+            gh = 0.0
             for k in range(m):
                 y = 0.0
-                for i in range(n_o):
+                ck = 0.0
+                for i in range(n_h):
                     y += wo[k, i] * phi[i]
+                    ck += u_o[k, i] * phi[i]
+                    if k == 0:
+                        gh += u_h[i] * g[i]
+                y += wo[k, n_h] * phi[n_h]
+                ck += u_o[k, n_h] * phi[n_h]
                 err[k] = targets[row, k] - y
                 sse[c] += err[k] * err[k]
                 v[k] = wo[k, d] * fp
-            gh = 0.0
-            for i in range(n_h):
-                gh += u_h[i] * g[i]
-            for k in range(m):
-                ck = 0.0
-                for i in range(n_o):
-                    ck += u_o[k, i] * phi[i]
                 c_o[k] = ck
             # A = (D + gh v v^T)^-1, D = diag(r + c_k), by Sherman-Morrison; the
             # updates need A e, v^T A e, v^T A v and diag(A).
@@ -268,4 +319,6 @@ def ndekf_train(design, targets, order, codes, w_hidden, w_out, P_hidden, P_out,
                 _downdate_matvec(Ph, t_h, q, g, u_h)
                 for k in range(m):
                     _downdate_matvec(Po[k], t_o[k], q, phi, u_o[k])
+        P_hidden[c] = Ph[:, :n_h]
+        P_out[c] = Po[:, :, :n_o]
     return sse

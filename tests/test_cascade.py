@@ -289,6 +289,35 @@ def test_ndekf_kernel_recovers_a_unit_and_keeps_covariances_symmetric_positive_d
     np.testing.assert_allclose(w_out[0], out_true, atol=5e-3)
 
 
+def test_ndekf_covariance_step_matches_one_row_at_a_time_to_the_last_bit():
+    # The kernel's fused downdate and product, four rows at a time on rows _W long (one
+    # at a time when wider), against numpy doing one row after another: the same
+    # operations in the same order, so equal bit for bit. Sizes cover every remainder
+    # mod 4, a block filling the row and the wider case.
+    rng = np.random.default_rng(5)
+    W = _ndekf._W
+    for n in (1, 2, 3, 4, 5, 6, 7, 42, 43, 97, 98, W, W + 1):
+        A = rng.normal(size=(n, n))
+        P0 = A @ A.T / n + np.eye(n)
+        P0 = (P0 + P0.T) / 2
+        t, x, q = 0.3 * rng.normal(size=n), rng.normal(size=n), 1e-3
+        P_ref, out_ref = P0.copy(), np.zeros(n)
+        for i in range(n):
+            P_ref[i] = P_ref[i] - t[i] * t
+            out_ref = out_ref + x[i] * P_ref[i]
+            P_ref[i, i] += q
+            out_ref[i] += q * x[i]
+        work = np.zeros((n, max(n, W)))
+        work[:, :n] = P0
+        out = np.empty(n)
+        _ndekf._downdate_matvec(work, t, q, x, out)
+        np.testing.assert_array_equal(work[:, :n], P_ref, err_msg=str(n))
+        np.testing.assert_array_equal(out, out_ref, err_msg=str(n))
+        assert not work[:, n:].any()
+        np.testing.assert_array_equal(work[:, :n], work[:, :n].T)
+        np.testing.assert_allclose(out, P_ref @ x, rtol=1e-12, atol=1e-12)
+
+
 def test_ndekf_kernel_activations_match_the_estimators():
     assert set(_ndekf.ACTIVATION_CODES) == set(ACTIVATIONS)
     a = np.linspace(-30, 30, 6001)
