@@ -90,7 +90,7 @@ class PlantedMistakes:
 
 def run_operation(index, corrector, space, window, hop, params=OperatorParams(), seed=0,
                   world=arm.WorldParams(), ik_params=ik.IKParams(), max_duration=90.0,
-                  oracle=None):
+                  oracle=None, engine="compiled"):
     """Operation `index` of the study seeded by `seed`, with `corrector` in the loop.
 
     The corrector is called as `hmmskill.correction.Corrector` documents: `reset()`, then
@@ -98,6 +98,7 @@ def run_operation(index, corrector, space, window, hop, params=OperatorParams(),
     `hop`) ends, and `command(proposed, progress)`, with progress the tool's height,
     after which its `weight` is the reference's share of that command. oracle: a
     `PlantedMistakes` (the corrector's monitor) to tell what the operator is doing.
+    engine: how the arm is stepped (`record.ENGINES`).
     """
     if space not in SPACES:
         raise ValueError(f"correction runs in the spaces {tuple(SPACES)}, got {space!r}")
@@ -136,7 +137,7 @@ def run_operation(index, corrector, space, window, hop, params=OperatorParams(),
         phase.append(operator.phase_index)
         return out
 
-    log = _run(env, next_command, max_duration + 2.0 / fs)
+    log = _run(env, next_command, max_duration + 2.0 / fs, engine)
     operation = _operation(log, index, quality, phase, operator.mistake_onsets,
                            env.task.rest_posture)
     return ClosedLoopRun(operation, np.asarray(proposed), np.asarray(share), timed_out)

@@ -9,8 +9,12 @@ import dataclasses
 
 import numpy as np
 
-from hmmskill.worlds.sm2 import arm, ik
+from hmmskill.worlds.sm2 import _compiled, arm, ik
 from hmmskill.worlds.sm2.operator import QUALITIES, Operator, OperatorParams
+
+#: "compiled": the control steps between samples in compiled code (`_compiled`, the same
+#: physics bit for bit, several times faster); "dm_control": `env.step` (the reference).
+ENGINES = ("compiled", "dm_control")
 
 
 @dataclasses.dataclass
@@ -69,8 +73,10 @@ def operation_seeds(seed, index):
     return operator_seq, int(posture_seq.generate_state(1)[0])
 
 
-def _run(env, next_command, max_duration):
+def _run(env, next_command, max_duration, engine="compiled"):
     """Steps env once per sample with next_command(observation) until it returns None."""
+    if engine not in ENGINES:
+        raise ValueError(f"engine must be one of {ENGINES}, got {engine!r}")
     world = env.task.params
     log = {k: [] for k in ("t", "joints", "pos", "vel", "cmd", "screw", "unit",
                            "xpos", "xquat")}
@@ -90,8 +96,12 @@ def _run(env, next_command, max_duration):
                            ("screw", physics.screw_angle()), ("unit", physics.unit_height()),
                            ("xpos", xpos), ("xquat", xquat)):
             log[key].append(value)
-        for _ in range(world.controls_per_sample):
-            observation = env.step(command).observation
+        if engine == "compiled":
+            _compiled.control_steps(env, command, world.controls_per_sample)
+            observation = env.task.get_observation(physics)
+        else:
+            for _ in range(world.controls_per_sample):
+                observation = env.step(command).observation
     return {k: np.asarray(v) for k, v in log.items()}
 
 
@@ -120,8 +130,8 @@ def start_operation(index, params, seed, world, ik_params):
 
 
 def record_operation(index, params=OperatorParams(), seed=0, world=arm.WorldParams(),
-                     ik_params=ik.IKParams(), max_duration=90.0):
-    """Simulates operation `index` of the study seeded by `seed`."""
+                     ik_params=ik.IKParams(), max_duration=90.0, engine="compiled"):
+    """Simulates operation `index` of the study seeded by `seed` (`engine`: ENGINES)."""
     quality, operator, env = start_operation(index, params, seed, world, ik_params)
     phase = []
 
@@ -131,7 +141,7 @@ def record_operation(index, params=OperatorParams(), seed=0, world=arm.WorldPara
             phase.append(operator.phase_index)
         return command
 
-    log = _run(env, next_command, max_duration)
+    log = _run(env, next_command, max_duration, engine)
     return _operation(log, index, quality, phase, operator.mistake_onsets,
                       env.task.rest_posture)
 
@@ -146,7 +156,7 @@ def record_operations(n_operations, params=OperatorParams(), seed=0, world=arm.W
 
 
 def replay_operation(operation, rest_posture=None, world=arm.WorldParams(),
-                     ik_params=ik.IKParams()):
+                     ik_params=ik.IKParams(), engine="compiled"):
     """The robot re-executes `operation`'s command stream open-loop; returns what it did.
 
     rest_posture: the IK's rest posture for the replay (default: the recorded one, which
@@ -157,6 +167,6 @@ def replay_operation(operation, rest_posture=None, world=arm.WorldParams(),
     env = arm.make_environment(world, ik_params, rest_posture=rest)
     commands = iter(operation.commands())
     log = _run(env, lambda observation: next(commands, None),
-               max_duration=operation.duration + 1.0)
+               max_duration=operation.duration + 1.0, engine=engine)
     return _operation(log, operation.index, operation.quality, operation.phase,
                       operation.mistake_onsets, rest)
