@@ -227,19 +227,30 @@ def _driving_step_parts(n_steps: int, whole: float, ctx: RunContext) -> list[Tim
 
 
 def _sm2_speed(study: BenchmarkStudy, ctx: RunContext) -> list[Timing]:
-    """Simulated teleoperated ORU exchanges against the clock."""
+    """Simulated teleoperated ORU exchanges against the clock, the arm stepped by
+    dm_control's ``env.step`` (the reference) and by the compiled control steps (the
+    same operations, bitwise), one after the other."""
     from hmmskill.worlds.sm2 import OperatorParams
-    from hmmskill.worlds.sm2.record import record_operations
+    from hmmskill.worlds.sm2.record import record_operation, record_operations
 
-    started = time.perf_counter()
-    operations = record_operations(study.sim_operations, OperatorParams(),
-                                   ctx.seed_for("bench/sm2"))
-    seconds = time.perf_counter() - started
-    simulated = sum(op.duration for op in operations)
-    ctx.results.add("sim/sm2/realtime_factor", simulated / seconds,
-                    note=f"{len(operations)} operations, {simulated:.0f} s of operation "
-                         f"in {seconds:.2f} s (7-DOF arm, IK, operator, 400 Hz physics)")
-    return [Timing("sim/sm2", "mujoco", seconds, f"{len(operations)} operations at 40 Hz")]
+    seed = ctx.seed_for("bench/sm2")
+    record_operation(0, OperatorParams(), seed)  # load or compile the compiled steps
+    timings, seconds = [], {}
+    for engine in ("dm_control", "compiled"):
+        started = time.perf_counter()
+        operations = record_operations(study.sim_operations, OperatorParams(), seed,
+                                       engine=engine)
+        seconds[engine] = time.perf_counter() - started
+        simulated = sum(op.duration for op in operations)
+        ctx.results.add(f"sim/sm2/{engine}/realtime_factor", simulated / seconds[engine],
+                        note=f"{len(operations)} operations, {simulated:.0f} s of operation "
+                             f"in {seconds[engine]:.2f} s (7-DOF arm, IK, operator, 400 Hz "
+                             f"physics)")
+        timings.append(Timing("sim/sm2", engine, seconds[engine],
+                              f"{len(operations)} operations at 40 Hz"))
+    ctx.results.add("sim/sm2/compiled_speedup", seconds["dm_control"] / seconds["compiled"],
+                    note="env.step's time over the compiled control steps', same operations")
+    return timings
 
 
 #: Simulator timings, run after the rest: functions ``(study, ctx) -> list[Timing]``.

@@ -101,6 +101,8 @@ def test_smoke_run_times_ours_against_the_references(tmp_path):
     assert value("sim/driving/compiled/realtime_factor") == pytest.approx(
         0.02 * 1e6 / value("sim/driving/compiled/step_us_per_step"), rel=1e-9)
     assert value("sim/driving/batched/car_seconds_per_second") > 0
+    assert value("sim/sm2/compiled_speedup") == pytest.approx(
+        times["sim/sm2/dm_control_s"] / times["sim/sm2/compiled_s"], rel=1e-9)
 
     assert (out / "figures" / "benchmark_times.png").stat().st_size > 0
     counts = read_row_counts(out / "recording.rrd")

@@ -147,11 +147,11 @@ def record_operation(index, params=OperatorParams(), seed=0, world=arm.WorldPara
 
 
 def record_operations(n_operations, params=OperatorParams(), seed=0, world=arm.WorldParams(),
-                      ik_params=ik.IKParams(), max_duration=90.0):
+                      ik_params=ik.IKParams(), max_duration=90.0, engine="compiled"):
     """The study's data: operations 0 .. n_operations - 1 of one simulated operator."""
     if n_operations < 1:
         raise ValueError(f"n_operations must be >= 1, got {n_operations!r}")
-    return [record_operation(i, params, seed, world, ik_params, max_duration)
+    return [record_operation(i, params, seed, world, ik_params, max_duration, engine)
             for i in range(n_operations)]
 
 
