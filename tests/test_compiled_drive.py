@@ -16,6 +16,7 @@ from hmmskill.worlds.driving import (
     TaskSpec,
     _compiled,
     drive,
+    drives,
     make_driver,
     model_features,
 )
@@ -138,3 +139,14 @@ def test_pythons_hypot_is_repeated_exactly():
     assert compiled.tolist() == wanted[:20000]
     assert np.count_nonzero(np.hypot(pairs[:20000, 0], pairs[:20000, 1]) != compiled) > 0
 
+
+
+def test_a_drive_cut_into_short_calls_is_the_same_drive(road, network, monkeypatch):
+    """The compiled loop runs in chunks between progress updates; every piece of state
+    (the driver's, the perturber's, a network's history) carries over."""
+    monkeypatch.setattr(drives, "_CHUNK", 7)
+    both(road, lambda: make_driver("oliver"), 1500, 5, task=TASK,
+         perturbation=EVERY_PERTURBATION)
+    narrow = Road.random(RoadSpec(length=3000.0, lane_width=2.2), seed=9)
+    log = both(narrow, lambda: ModelDriver(network, 2, 1), 1500, 3, task=TASK)
+    assert log.resets >= 1

@@ -14,11 +14,25 @@ import os
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 from hmmskill.worlds.driving.car import (  # noqa: E402
-    CarPhysics, CarSpec, DrivingTask, TaskSpec, make_environment)
-from hmmskill.worlds.driving.drives import (  # noqa: E402
-    DriveLog, ModelDriver, drive, jitter_previous_commands, model_features)
+    CarPhysics,
+    CarSpec,
+    DrivingTask,
+    TaskSpec,
+    make_environment,
+)
 from hmmskill.worlds.driving.drivers import (  # noqa: E402
-    Driver, DriverParams, driver_preset, make_driver)
+    Driver,
+    DriverParams,
+    driver_preset,
+    make_driver,
+)
+from hmmskill.worlds.driving.drives import (  # noqa: E402
+    DriveLog,
+    ModelDriver,
+    drive,
+    jitter_previous_commands,
+    model_features,
+)
 from hmmskill.worlds.driving.perturb import Perturbation, Perturber  # noqa: E402
 from hmmskill.worlds.driving.render import render_driver_view  # noqa: E402
 from hmmskill.worlds.driving.road import Road, RoadSpec  # noqa: E402

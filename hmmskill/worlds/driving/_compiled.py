@@ -502,32 +502,27 @@ def _update_road_state(road, lengths, task, qpos, ts, counts):
 def run(model_ptr, data_ptr, qpos, qvel, qfrc, command, road, lengths, car, n_sub_steps,
         task, reset_off_road, distance, ts, counts, kind, driver, modes, delay, driver_rng,
         net_x, net_bias, codes, w_hidden, w_out, n_prev_states, n_prev_commands,
-        perturb, perturber_rng, cols, preview, off_road):
-    """Drive ``cols.shape[1]`` control steps; returns the steps driven (fewer if the road
-    ended).
+        perturb, perturber_rng, cols, preview, off_road, curvature, observed, ds, ps, loop,
+        start, stop):
+    """Drive control steps ``start`` to ``stop`` (of ``cols.shape[1]``); returns whether
+    the road ended (the last row then is ``loop[2] - 1``).
 
     ``kind`` 0 drives with the synthetic driver (``driver`` its settings, ``modes`` its
     steering and pedal modes, ``delay`` its reaction delay in steps), 1 with a cascade
     network (``net_*``, ``codes``, ``w_*``: its fast path). ``perturb`` is empty for
     an unperturbed drive. ``ts`` holds the task's (s, offset, off_road, left_road),
-    ``counts`` its (off-road events, resets); both are updated.
+    ``counts`` its (off-road events, resets); ``curvature`` and ``observed`` each row's
+    curvature ahead and observed command; ``ds`` the driver's state, ``ps`` the
+    perturber's, ``loop`` (history start, resets seen, rows done): all carried from one
+    call to the next (:func:`new_state`).
     """
-    n_steps = cols.shape[1]
     road_length = road[0][road[0].size - 1]
-    curvature = np.empty((n_steps, distance.size))
-    observed = np.empty((n_steps, 2))
-    ds = np.zeros(10)
-    ds[S_SINCE] = _INF
-    ds[S_THROTTLE] = 1.0
-    ps = np.zeros(8)
     perturbed = perturb.size > 0
     hidden = np.empty(codes.size)
     n_features = 3 * (n_prev_states + 1) + 2 * n_prev_commands + 2 * preview.shape[1]
     features = np.empty(n_features)
-    history_start = 0
-    resets_seen = 0
-    n = 0
-    for k in range(n_steps):
+    history_start, resets_seen = loop[0], loop[1]
+    for k in range(start, stop):
         v_eta, v_xi, omega = _body_velocity(qpos, qvel)
         cols[K_V_ETA, k], cols[K_V_XI, k], cols[K_OMEGA, k] = v_eta, v_xi, omega
         cols[K_X, k], cols[K_Y, k], cols[K_YAW, k] = qpos[0], qpos[1], qpos[2]
@@ -590,10 +585,22 @@ def run(model_ptr, data_ptr, qpos, qvel, qfrc, command, road, lengths, car, n_su
         cols[K_LABEL_DELTA, k] = _min(_max(label_delta, -car[C_STEER_LIMIT]),
                                       car[C_STEER_LIMIT])
         cols[K_LABEL_PEDAL, k] = _min(_max(label_pedal, car[C_PEDAL_MIN]), car[C_PEDAL_MAX])
-        n = k + 1
+        loop[2] = k + 1
         if ts[0] >= road_length:
-            break
-    return n
+            loop[0], loop[1] = history_start, resets_seen
+            return True
+    loop[0], loop[1] = history_start, resets_seen
+    return False
+
+
+def new_state(n_steps: int, n_curvature: int):
+    """The scratch arrays ``run`` carries from call to call, for a drive of ``n_steps``:
+    curvature, observed, ds, ps, loop."""
+    ds = np.zeros(10)
+    ds[S_SINCE] = _INF
+    ds[S_THROTTLE] = 1.0
+    return (np.empty((n_steps, n_curvature)), np.empty((n_steps, 2)), ds, np.zeros(8),
+            np.zeros(3, dtype=np.int64))
 
 
 # --- settings as arrays (the Python side) ---------------------------------------------

@@ -27,6 +27,8 @@ from hmmskill.worlds.driving.perturb import Perturbation, Perturber
 from hmmskill.worlds.driving.road import Road
 
 ENGINES = ("auto", "compiled", "dm_control")
+#: control steps per call of the compiled loop (about 0.1 s), between progress updates
+_CHUNK = 5000
 
 
 @dataclass
@@ -218,9 +220,7 @@ def _drive_compiled(env, controller, n_steps: int, perturbation: Perturbation | 
         kind, driver, modes, delay, driver_rng = 1, empty_f, empty_i, 0, perturber_rng
         net = controller.model.fast_path()
         n_prev_states, n_prev_commands = controller.n_prev_states, controller.n_prev_commands
-    with physics.check_invalid_state():
-        n = _compiled.run(
-            physics.model.ptr._address, data._address, data.qpos, data.qvel,
+    args = (physics.model.ptr._address, data._address, data.qpos, data.qvel,
             data.qfrc_applied, data.userdata,
             (road.segment_s, road.curvatures, road.segment_x, road.segment_y,
              road.segment_heading), road.lengths,
@@ -232,7 +232,17 @@ def _drive_compiled(env, controller, n_steps: int, perturbation: Perturbation | 
             np.ascontiguousarray(net["hidden"]), np.ascontiguousarray(net["out"]),
             n_prev_states, n_prev_commands,
             _compiled.perturbation_settings(perturbation, car.control_timestep),
-            perturber_rng, cols, preview, off_road)
+            perturber_rng, cols, preview, off_road,
+            *_compiled.new_state(n_steps, spec.curvature_points))
+    loop = args[-1]
+    with physics.check_invalid_state(), \
+            progress(total=n_steps, desc="driving", unit="step") as bar:
+        for first in range(0, n_steps, _CHUNK):
+            ended = _compiled.run(*args, first, min(first + _CHUNK, n_steps))
+            bar.update(int(loop[2]) - first)
+            if ended:
+                break
+    n = int(loop[2])
     wall = time.perf_counter() - start
     physics.free()
     columns = {name: cols[i, :n].copy() for i, name in enumerate(_compiled.COLUMNS)}
