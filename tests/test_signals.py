@@ -14,16 +14,18 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def start(tmp_path, *args):
-    """A smoke driving run; ``args`` (flags first) added in front of its overrides."""
+    """A paper-scale driving run, stopped long before its minute is up (a smoke run can
+    end within the moment ``wait_for_work`` waits); ``args`` (flags first) added in
+    front of its overrides."""
     return subprocess.Popen([sys.executable, "-m", "studies", *args, "study=driving",
-                             "scale=smoke", f"cache_dir={tmp_path / 'cache'}"], cwd=tmp_path,
+                             "scale=paper", f"cache_dir={tmp_path / 'cache'}"], cwd=tmp_path,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True, env=dict(os.environ, MUJOCO_GL="egl"))
 
 
 def started(folder: Path) -> bool:
     """Whether a run under ``folder`` has begun its study (its log says so)."""
-    return any("study driving at scale smoke" in log.read_text()
+    return any("study driving at scale paper" in log.read_text()
                for log in folder.rglob("study.log"))
 
 
