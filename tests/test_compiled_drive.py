@@ -15,6 +15,7 @@ from hmmskill.worlds.driving import (
     RoadSpec,
     TaskSpec,
     _compiled,
+    _geometry,
     drive,
     drives,
     make_driver,
@@ -130,12 +131,12 @@ def test_pythons_hypot_is_repeated_exactly():
     scale = 10.0 ** rng.uniform(-300, 300, size=(20000, 1))
     pairs = np.vstack([rng.normal(size=(20000, 2)) * 50, rng.normal(size=(20000, 2)) * scale,
                        [[0.0, 0.0], [0.0, -3.0], [5e-324, 0.0], [1e-310, 3e-310]]])
-    hypot = _compiled._py_hypot.py_func
+    hypot = _geometry._py_hypot.py_func
     wanted = [math.hypot(x, y) for x, y in pairs.tolist()]
     got = [hypot(x, y) for x, y in pairs.tolist()]
     assert got == wanted
     # and compiled, on the road-scale distances where libm's hypot differs from Python's
-    compiled = np.array([_compiled._py_hypot(x, y) for x, y in pairs[:20000].tolist()])
+    compiled = np.array([_geometry._py_hypot(x, y) for x, y in pairs[:20000].tolist()])
     assert compiled.tolist() == wanted[:20000]
     assert np.count_nonzero(np.hypot(pairs[:20000, 0], pairs[:20000, 1]) != compiled) > 0
 

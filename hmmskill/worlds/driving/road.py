@@ -20,6 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hmmskill.worlds.driving._geometry import _advance, _project_segment
+
 
 @dataclass(frozen=True)
 class RoadSpec:
@@ -249,45 +251,3 @@ def _sinc_len(k, u):
     half = 0.5 * k * u
     safe = np.where(np.abs(half) < 1e-9, 1.0, half)
     return np.where(np.abs(half) < 1e-9, u, u * np.sin(safe) / safe)
-
-
-def _advance(x, y, h, k, u):
-    """Pose after u m along a segment of curvature k from pose (x, y, h); scalars only."""
-    half = 0.5 * k * u
-    chord = u if abs(half) < 1e-9 else u * math.sin(half) / half
-    return x + chord * math.cos(h + half), y + chord * math.sin(h + half), h + k * u
-
-
-def _project_segment(x, y, x0, y0, h0, k, length, open_start, open_end):
-    """Project (x, y) to one segment: (u along it, signed offset, distance).
-
-    The first and last segments extend without limit past the road's ends, along the
-    end tangents like `Road.point`, so a car just past an end still projects sensibly.
-    """
-    if k == 0.0:
-        u = (x - x0) * math.cos(h0) + (y - y0) * math.sin(h0)
-        u = min(max(u, -math.inf if open_start else 0.0), math.inf if open_end else length)
-        fx, fy, fh = _advance(x0, y0, h0, 0.0, u)
-    else:
-        r = 1.0 / k
-        cx, cy = x0 - r * math.sin(h0), y0 + r * math.cos(h0)
-        phi0 = math.atan2(y0 - cy, x0 - cx)
-        phi = math.atan2(y - cy, x - cx)
-        sweep = abs(k) * length
-        # Travelled angle, wrapped into the turn centred on the middle of the arc.
-        turn = ((phi - phi0) * math.copysign(1.0, k) - 0.5 * sweep + math.pi) % (2 * math.pi)
-        u = (turn + 0.5 * sweep - math.pi) / abs(k)
-        if u > length and open_end:
-            ex, ey, eh = _advance(x0, y0, h0, k, length)
-            extra = max((x - ex) * math.cos(eh) + (y - ey) * math.sin(eh), 0.0)
-            fx, fy, fh = _advance(ex, ey, eh, 0.0, extra)
-            u = length + extra
-        elif u < 0 and open_start:
-            u = min((x - x0) * math.cos(h0) + (y - y0) * math.sin(h0), 0.0)
-            fx, fy, fh = _advance(x0, y0, h0, 0.0, u)
-        else:
-            u = min(max(u, 0.0), length)
-            fx, fy, fh = _advance(x0, y0, h0, k, u)
-    dx, dy = x - fx, y - fy
-    offset = math.cos(fh) * dy - math.sin(fh) * dx
-    return u, offset, math.hypot(dx, dy)
