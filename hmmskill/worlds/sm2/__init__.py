@@ -3,7 +3,9 @@
 arm: MJCF, Physics, Task and environment factory; ik: resolved-rate IK with a
 null-space posture term; operator: the stochastic teleoperator; record: the 100
 recorded operations and their replay; closed_loop: the operator run through a
-corrector (hmmskill.correction) and what came of it.
+corrector (hmmskill.correction) and what came of it; _compiled: the control steps
+between two samples in compiled code (bitwise env.step's; ``engine="dm_control"`` on
+record, replay and closed_loop keeps env.step, the reference).
 """
 
 from hmmskill.worlds.sm2.arm import (BODY_NAMES, GRASP_HEIGHT, OruExchange, Physics, WorldParams,
