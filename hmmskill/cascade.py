@@ -57,7 +57,6 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from operator import mul
 
 import numpy as np
 from scipy import special
@@ -505,8 +504,8 @@ class CascadeNetwork:
         n_units = len(self._fast_units)
         h: list[float] = []
         for j, (f, w_h) in enumerate(self._fast_units):
-            h.append(f(base[j] + sum(map(mul, w_h, h))))
-        y = [base[n_units + i] + sum(map(mul, w_o, h)) for i, w_o in enumerate(self._fast_out)]
+            h.append(f(base[j] + _dot_in_order(w_h, h)))
+        y = [base[n_units + i] + _dot_in_order(w_o, h) for i, w_o in enumerate(self._fast_out)]
         return np.array(y[0] if self._y_was_1d else y)
 
     def _compile_fast_path(self) -> None:
@@ -622,6 +621,19 @@ def _ridge_sse_with_column(
     sse[finite] = np.sum(targets**2) - 2 * np.einsum("cik,cik->c", coef, rhs[finite]) \
         + fitted_ss
     return sse
+
+
+def _dot_in_order(weights, values) -> float:
+    """``sum(w * v)`` added one term after another from 0.0, on Python floats.
+
+    Written out rather than ``sum()``: from Python 3.12 ``sum`` compensates its
+    rounding, and a closed loop's outputs (and the compiled drive loop, which adds in
+    this order) must not depend on the Python version.
+    """
+    total = 0.0
+    for w, v in zip(weights, values):
+        total += w * v
+    return total
 
 
 def _is_count(value) -> bool:

@@ -302,8 +302,8 @@ def _activate(code, a):
 
 @_jit
 def _network(net_x, net_bias, codes, w_hidden, w_out, x, h):
-    """``CascadeNetwork.predict_one`` on ``x``: (delta, pedal). Python's ``sum`` of
-    floats adds them one after another from 0 (CPython 3.11), as the loops here do."""
+    """``CascadeNetwork.predict_one`` on ``x``: (delta, pedal), its sums added in the
+    same order (``cascade._dot_in_order``)."""
     base = net_x @ x + net_bias
     n_units = codes.size
     for j in range(n_units):
