@@ -14,6 +14,7 @@ import os
 import re
 import signal
 import sys
+import weakref
 from pathlib import Path
 
 # One BLAS/OpenMP thread per study process, set before numpy loads: the same config and
@@ -70,8 +71,38 @@ class Terminated(BaseException):
     it unwinds as Ctrl-C does: not an Exception, so no ``except Exception`` holds it."""
 
 
-def _raise_terminated(signum, frame):
-    raise Terminated
+#: the stop a signal asked for and that has not been raised yet (see _raise_stop)
+_PENDING: list = [None]
+
+
+def _in_finalizer(frame) -> bool:
+    """Whether ``frame`` runs inside a finalizer (a ``__del__``, or a weakref.finalize)."""
+    while frame is not None:
+        if frame.f_code.co_name == "__del__" or frame.f_code is weakref.finalize.__call__.__code__:
+            return True
+        frame = frame.f_back
+    return False
+
+
+def _raise_stop(frame) -> None:
+    """Raise the pending stop, unless ``frame`` is in a finalizer: an exception raised
+    there is printed and lost (llvmlite's run by the thousand while numba compiles), so
+    the stop waits 50 ms and tries again."""
+    if _in_finalizer(frame):
+        signal.setitimer(signal.ITIMER_REAL, 0.05)
+        return
+    stop, _PENDING[0] = _PENDING[0], None
+    raise stop
+
+
+def _on_stop(signum, frame):
+    _PENDING[0] = Terminated if signum == signal.SIGTERM else KeyboardInterrupt
+    _raise_stop(frame)
+
+
+def _on_alarm(signum, frame):
+    if _PENDING[0] is not None:
+        _raise_stop(frame)
 
 
 def _stopped(exc: BaseException) -> tuple[str, int]:
@@ -79,9 +110,12 @@ def _stopped(exc: BaseException) -> tuple[str, int]:
     return ("terminated (SIGTERM)", 143) if isinstance(exc, Terminated) else ("interrupted", 130)
 
 
-def _stop_on_sigterm() -> None:
+def _stop_on_signals() -> None:
+    """SIGTERM and Ctrl-C raise Terminated and KeyboardInterrupt, never inside a finalizer."""
     try:
-        signal.signal(signal.SIGTERM, _raise_terminated)
+        for signum in (signal.SIGTERM, signal.SIGINT):
+            signal.signal(signum, _on_stop)
+        signal.signal(signal.SIGALRM, _on_alarm)
     except ValueError:  # not the main thread (a launcher's thread worker): keep the default
         pass
 
@@ -92,7 +126,7 @@ def main(cfg: DictConfig) -> None:
     # on_multirun_end once a job raises): the job logs why and ends without a
     # results.csv, the report marks it incomplete, and the sweep exits with status 1.
     sweeping = HydraConfig.get().mode == RunMode.MULTIRUN
-    _stop_on_sigterm()
+    _stop_on_signals()
     try:
         run_study(cfg)
     except (KeyboardInterrupt, Terminated) as exc:
@@ -122,7 +156,7 @@ def cli() -> None:
     """The ``hmmskill`` command (a console script), the same as ``python -m studies``."""
     check_old_data_keys(sys.argv[1:])
     _CLI_PID[0] = os.getpid()
-    _stop_on_sigterm()  # a sweep's launcher process too: it releases its folder
+    _stop_on_signals()  # a sweep's launcher process too: it releases its folder
     try:
         main()
     except (KeyboardInterrupt, Terminated) as exc:  # stopped while launching or waiting

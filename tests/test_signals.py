@@ -82,3 +82,29 @@ def test_a_job_terminated_under_submitit_fails_alone_and_the_sweep_reports(tmp_p
     assert "terminated (SIGTERM)" in (job / "study.log").read_text()
     assert (sweep / "report.md").is_file()
     assert leftovers(sweep) == []
+
+
+def test_a_stop_that_arrives_inside_a_finalizer_is_raised_after_it():
+    """An exception raised in a ``__del__`` is printed and lost; numba's compiler runs
+    llvmlite's by the thousand, and a Ctrl-C there was lost (the run went on to the
+    end). The handler waits until the finalizer is over, then raises."""
+    code = (
+        "import gc, os, signal, time\n"
+        "from studies.__main__ import _stop_on_signals\n"
+        "_stop_on_signals()\n"
+        "class Slow:\n"
+        "    def __del__(self):\n"
+        "        os.kill(os.getpid(), signal.SIGINT)\n"
+        "        time.sleep(0.2)\n"
+        "try:\n"
+        "    Slow()\n"
+        "    gc.collect()\n"
+        "    for _ in range(200):\n"
+        "        time.sleep(0.01)\n"
+        "    print('lost')\n"
+        "except KeyboardInterrupt:\n"
+        "    print('raised')\n")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          timeout=60, cwd=ROOT)
+    assert proc.stdout.strip() == "raised", proc.stderr
+    assert "Exception ignored" not in proc.stderr
