@@ -76,8 +76,13 @@ def test_an_unknown_engine_is_named():
 
 def test_each_engine_steps_the_arm_its_own_way(monkeypatch):
     calls = []
-    steps = _compiled.control_steps
-    monkeypatch.setattr(_compiled, "control_steps", lambda *a: calls.append(a[2]) or steps(*a))
+    make = _compiled.stepper
+
+    def counting(env, n_controls):
+        step = make(env, n_controls)
+        return lambda command: calls.append(n_controls) or step(command)
+
+    monkeypatch.setattr(_compiled, "stepper", counting)
     operation = record.record_operation(0, seed=2)
     assert len(calls) == len(operation.t)
     assert set(calls) == {arm.WorldParams().controls_per_sample}

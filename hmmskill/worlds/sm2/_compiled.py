@@ -26,7 +26,7 @@ from numba.core.types import ExternalFunction
 
 from hmmskill.worlds.sm2 import arm
 
-__all__ = ["control_steps"]
+__all__ = ["stepper"]
 
 llvm.load_library_permanently(
     glob.glob(os.path.join(os.path.dirname(mujoco.__file__), "libmujoco.so*"))[0])
@@ -112,27 +112,32 @@ def _control_steps(m, d, nv, n_sub, n_controls, site_xpos, site_xmat, qpos, act,
                       drive)
 
 
-def control_steps(env, command, n_controls: int) -> None:
-    """Take ``n_controls`` control steps of ``env`` (an ``arm.make_environment``) with
-    the hand-controller ``command`` (vz, grip, drive), as ``env.step`` would."""
+def stepper(env, n_controls: int):
+    """``step(command)``: ``n_controls`` control steps of ``env`` (an
+    ``arm.make_environment``, just reset) with the hand-controller ``command``
+    (vz, grip, drive), as ``env.step`` would. The settings and the MjData's arrays are
+    gathered once here, not once per sample."""
     physics, task = env.physics, env.task
     ids, params, p = physics._ids, task.params, task.ik_params
     data = physics.data.ptr
-    vz, grip, drive = np.asarray(command, dtype=float)
     gains = np.array([params.control_timestep, p.max_reference_lead, p.position_gain,
                       p.orientation_gain, p.damping**2, p.nullspace_gain, p.max_joint_speed,
                       params.max_servo_lead, params.driver_speed, arm.JAW_TRAVEL,
                       ids.release_angle])
+    fixed = (physics.model.ptr._address, data._address, physics.model.nv,
+             params.n_sub_steps, n_controls, data.site_xpos, data.site_xmat, data.qpos,
+             data.act, data.ctrl, data.eq_active,
+             (int(ids.tcp), int(ids.jaws[0]), int(ids.jaws[1]), int(ids.driver),
+              int(ids.screw), int(ids.hold_down)),
+             (ids.arm_qpos, ids.arm_dof, ids.arm_pos, ids.arm_vel, ids.arm_act),
+             gains, np.asarray(task._hold, dtype=float), arm.TOOL_ROTATION,
+             np.asarray(task.rest_posture, dtype=float))
     z_ref = np.array([task._z_ref])
-    with physics.check_invalid_state():
-        _control_steps(
-            physics.model.ptr._address, data._address, physics.model.nv,
-            params.n_sub_steps, n_controls, data.site_xpos, data.site_xmat, data.qpos,
-            data.act, data.ctrl, data.eq_active,
-            (int(ids.tcp), int(ids.jaws[0]), int(ids.jaws[1]), int(ids.driver),
-             int(ids.screw), int(ids.hold_down)),
-            (ids.arm_qpos, ids.arm_dof, ids.arm_pos, ids.arm_vel, ids.arm_act),
-            gains, np.asarray(task._hold, dtype=float), arm.TOOL_ROTATION,
-            np.asarray(task.rest_posture, dtype=float), z_ref, float(vz), float(grip),
-            float(drive))
-    task._z_ref = float(z_ref[0])
+
+    def step(command) -> None:
+        vz, grip, drive = np.asarray(command, dtype=float)
+        with physics.check_invalid_state():
+            _control_steps(*fixed, z_ref, float(vz), float(grip), float(drive))
+        task._z_ref = float(z_ref[0])
+
+    return step

@@ -82,6 +82,8 @@ def _run(env, next_command, max_duration, engine="compiled"):
                            "xpos", "xquat")}
     observation = env.reset().observation
     physics = env.physics
+    if engine == "compiled":
+        step = _compiled.stepper(env, world.controls_per_sample)
     max_samples = int(round(max_duration * world.sample_rate))
     for k in range(max_samples + 1):
         command = next_command(observation)
@@ -97,7 +99,7 @@ def _run(env, next_command, max_duration, engine="compiled"):
                            ("xpos", xpos), ("xquat", xquat)):
             log[key].append(value)
         if engine == "compiled":
-            _compiled.control_steps(env, command, world.controls_per_sample)
+            step(command)
             observation = env.task.get_observation(physics)
         else:
             for _ in range(world.controls_per_sample):
