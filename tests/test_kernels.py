@@ -291,17 +291,21 @@ def test_past_the_term_budget_the_generic_kernels_run_and_say_so(caplog):
         assert _kernels_numba.kernels(N, band) is not _kernels_generic
 
 
-def test_a_forty_state_model_fits_with_the_generic_kernels_as_with_numpy():
+def test_models_past_the_budget_fit_with_the_generic_kernels_as_with_numpy():
     """Past the budget, a fit on the compiled backend (generic kernels) gives the numpy
-    backend's model, ergodic and Bakis; the Bakis zeros stay exact zeros."""
+    backend's model, ergodic (40 states, 1600 terms) and Bakis (100 states, 297 terms:
+    a 40-state Bakis model, 117 terms, is generated, and compiling it would cost this
+    test most of a minute); the Bakis zeros stay exact zeros."""
     rng = np.random.default_rng(40)
     seqs = [rng.integers(0, 6, 300) for _ in range(3)]
-    for topology in ("ergodic", "bakis"):
-        models = {b: DiscreteHMM(40, 6, topology, backend=b, random_state=1).fit(
+    for topology, N in (("ergodic", 40), ("bakis", 100)):
+        assert _kernels_numba.kernels(N, None if topology == "ergodic" else 2) \
+            is _kernels_generic
+        models = {b: DiscreteHMM(N, 6, topology, backend=b, random_state=1).fit(
             seqs, n_iter=3, floor=1e-4) for b in ("numba", "numpy")}
         np.testing.assert_allclose(models["numba"].transmat_, models["numpy"].transmat_,
                                    rtol=1e-8, atol=1e-14)
         np.testing.assert_allclose(models["numba"].score(seqs), models["numpy"].score(seqs),
                                    rtol=1e-10)
-        outside = transition_mask(40, topology, 2) == 0
+        outside = transition_mask(N, topology, 2) == 0
         assert (models["numba"].transmat_[outside] == 0).all()
