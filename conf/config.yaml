@@ -71,7 +71,7 @@ hydra:
     name: study
     chdir: false
   # ${unique:} is a random suffix: runs started in the same second get folders of their
-  # own (studies/runfolder.py); a job folder names its overrides in short form, the
+  # own (studies/_app/runfolder.py); a job folder names its overrides in short form, the
   # shortest values first, made safe for a path.
   run:
     dir: outputs/runs/${now:%Y-%m-%d_%H-%M-%S}_${study.name}_${scale.name}_${unique:}
@@ -81,6 +81,6 @@ hydra:
   callbacks:
     # in this order: the folder is owned before the report is written, freed after
     claim:
-      _target_: studies.runfolder.ClaimCallback
+      _target_: studies._app.runfolder.ClaimCallback
     report:
-      _target_: studies.report.ReportCallback
+      _target_: studies._app.report.ReportCallback

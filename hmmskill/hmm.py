@@ -28,7 +28,6 @@ import numpy as np
 from . import _kernels
 from ._estimator import Estimator, is_int, is_real, not_fitted
 from .io.atomic import atomic_path
-from .metrics import free_parameters
 from .topology import TOPOLOGIES, random_stochastic, start_mask, transition_mask
 
 FORMAT_NAME = "hmmskill.DiscreteHMM"
@@ -629,14 +628,28 @@ class DiscreteHMM(Estimator):
         """The Viterbi state path of every sequence, joined: shape (n,)."""
         return self.decode(X, lengths)[1]
 
+    def free_parameters(self) -> int:
+        """Free non-zero parameters: start and transition entries the topology allows,
+        less one per row (rows sum to one), plus ``N * (M_r - 1)`` for every stream r.
+
+        Only the parameters that training updates count (``params``: ``s`` start,
+        ``t`` transitions, ``e`` emissions); frozen ones are not estimated.
+        """
+        counts = {
+            "s": int(start_mask(self.n_states, self.topology).sum()) - 1,
+            "t": int((self.transmat_mask.sum(axis=1) - 1).sum()),
+            "e": sum(self.n_states * (m - 1) for m in self.alphabet_sizes),
+        }
+        return sum(n for letter, n in counts.items() if letter in self.params)
+
     def aic(self, X, lengths=None) -> float:
-        """Akaike's criterion: -2 log L + 2 k, k = ``metrics.free_parameters(self)``."""
-        return -2.0 * self.score(X, lengths) + 2.0 * free_parameters(self)
+        """Akaike's criterion: -2 log L + 2 k, k = ``free_parameters()``."""
+        return -2.0 * self.score(X, lengths) + 2.0 * self.free_parameters()
 
     def bic(self, X, lengths=None) -> float:
         """Schwarz's criterion: -2 log L + k log n, n samples (time steps) in all."""
         n = int(self._validated(X, lengths)[1].sum())
-        return -2.0 * self.score(X, lengths) + free_parameters(self) * np.log(n)
+        return -2.0 * self.score(X, lengths) + self.free_parameters() * np.log(n)
 
     def log_increments(self, sequence: np.ndarray) -> np.ndarray:
         """``log P(o_t | o_1 .. o_{t-1}, lambda)`` for every t; their sum is ``score``.

@@ -2,21 +2,15 @@
 
 - ``roc_auc``: how well a score separates good trajectories from the rest (the
   Mann-Whitney U statistic, ties counted one half), for a ranking against labels.
-- ``free_parameters`` and ``parameter_budget``: paper 000's rule that the HMM's
-  non-zero parameters should stay well below the number of training symbols.
+- ``parameter_budget``: paper 000's rule that the HMM's non-zero parameters
+  (``DiscreteHMM.free_parameters()``) should stay well below the number of training
+  symbols.
 """
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import numpy as np
 from scipy.stats import rankdata
-
-from .topology import start_mask
-
-if TYPE_CHECKING:  # hmm.py imports this module for its aic and bic
-    from .hmm import DiscreteHMM
 
 
 def roc_auc(scores, positive) -> float:
@@ -44,21 +38,6 @@ def roc_auc(scores, positive) -> float:
     ranks = rankdata(scores, method="average")
     u = ranks[positive].sum() - n_pos * (n_pos + 1) / 2
     return float(u / (n_pos * n_neg))
-
-
-def free_parameters(hmm: DiscreteHMM) -> int:
-    """Free non-zero parameters: start and transition entries the topology allows,
-    less one per row (rows sum to one), plus ``N * (M_r - 1)`` for every stream r.
-
-    Only the parameters that training updates count (``hmm.params``: ``s`` start,
-    ``t`` transitions, ``e`` emissions); frozen ones are not estimated.
-    """
-    counts = {
-        "s": int(start_mask(hmm.n_states, hmm.topology).sum()) - 1,
-        "t": int((hmm.transmat_mask.sum(axis=1) - 1).sum()),
-        "e": sum(hmm.n_states * (m - 1) for m in hmm.alphabet_sizes),
-    }
-    return sum(n for letter, n in counts.items() if letter in hmm.params)
 
 
 def parameter_budget(n_parameters: int, n_symbols: int,

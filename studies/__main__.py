@@ -29,8 +29,8 @@ from hydra.types import RunMode
 from omegaconf import DictConfig
 
 from hmmskill.io.trajectories import TrajectoryError
-from studies.app import InputError, run_study
-from studies.config import register
+from studies._app.registry import register
+from studies._app.run import InputError, run_study
 
 log = logging.getLogger("studies")
 _handlers = list(logging.root.handlers)

@@ -13,9 +13,9 @@ import pytest
 
 from hmmskill.io.cache import ArrayCache
 from hmmskill.io.recording import Recording, read_row_counts
-from studies import benchmark
-from studies.app import RunContext
-from studies.benchmark import OURS, BenchmarkStudy, Timing
+from studies.benchmark import study as benchmark
+from studies._app.run import RunContext
+from studies.benchmark.study import OURS, BenchmarkStudy, Timing
 
 ROOT = Path(__file__).resolve().parents[1]
 HAVE_REFERENCES = all(importlib.util.find_spec(m) for m in ("hmmlearn", "sklearn"))
@@ -117,7 +117,7 @@ def test_the_memory_bound_holds_what_a_call_allocates():
     when the process was started by a larger one (Linux carries ``ru_maxrss`` over fork
     and exec: this test's process holds 0.8 GB while it starts the measuring one)."""
     size = 600_000_000
-    code = ("import numpy as np; from studies.benchmark import _peak_rise_bytes as rise; "
+    code = ("import numpy as np; from studies.benchmark.study import _peak_rise_bytes as rise; "
             f"print(rise(lambda: None), rise(lambda: np.ones({size} // 8).sum()))")
     held = np.ones(800_000_000 // 8)  # resident: written by ones
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,

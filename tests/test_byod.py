@@ -32,10 +32,10 @@ from hmmskill.examples import (
 from hmmskill.hmm import DiscreteHMM
 from hmmskill.io.recording import logged_entities, read_row_counts
 from hmmskill.io.trajectories import TrajectoryError, load_trajectory, save_trajectory
-from hmmskill.metrics import free_parameters, parameter_budget, roc_auc
+from hmmskill.metrics import parameter_budget, roc_auc
 from hmmskill.similarity import split_subsequences, stochastic_similarity
-from studies.app import RunContext, resolve, run_study
-from studies.config import register
+from studies._app.run import RunContext, resolve, run_study
+from studies._app.registry import register
 
 ROOT = Path(__file__).resolve().parents[1]
 FAST = ["scale=smoke", "study.hmm.n_iter=8"]
@@ -78,9 +78,9 @@ def fitted_hmm(n_symbols=6, seed=0):
 
 def test_free_parameters_counted_by_hand():
     # Bakis, 5 states, jumps <= 2: rows allow 3, 3, 3, 2, 1 -> 7 free; start fixed.
-    assert free_parameters(DiscreteHMM(5, 16)) == 7 + 5 * 15
-    assert free_parameters(DiscreteHMM(5, [16, 8])) == 7 + 5 * 15 + 5 * 7
-    assert free_parameters(DiscreteHMM(3, 4, topology="ergodic")) == 2 + 3 * 2 + 3 * 3
+    assert DiscreteHMM(5, 16).free_parameters() == 7 + 5 * 15
+    assert DiscreteHMM(5, [16, 8]).free_parameters() == 7 + 5 * 15 + 5 * 7
+    assert DiscreteHMM(3, 4, topology="ergodic").free_parameters() == 2 + 3 * 2 + 3 * 3
     assert parameter_budget(82, 820, 10) is None
     message = parameter_budget(82, 819, 10)
     assert "82 free HMM parameters for 819 symbols" in message and "820" in message
@@ -222,7 +222,7 @@ def test_validate_readme_command_sigma_near_one_for_the_same_hmm(styles):
     ((0.3, 0.2, 0.4), (0.2, 0.1, 0.3), {}, "no held-out level to compare with"),
 ])
 def test_each_verdict_follows_the_stated_rule(sigma, symmetric, floor, expected):
-    from studies.validate import verdict
+    from studies.own_data.validate import verdict
 
     assert verdict(sigma, symmetric, floor).startswith(expected)
 

@@ -7,13 +7,13 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from studies.driving_data import (
+from studies.driving.data import (
     SOUND_DEPARTURES,
     SOUND_SPEED_RATIO,
     driving_findings,
     is_sound,
 )
-from studies.summary import (
+from studies._app.summary import (
     COLUMNS,
     grouping,
     is_binary,

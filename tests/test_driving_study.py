@@ -23,9 +23,9 @@ from hmmskill.io.recording import (
     series_off_timeline,
 )
 from hmmskill.worlds.driving import DriveLog, Road, RoadSpec, drive, make_driver
-from studies.app import RunContext, resolve
-from studies.config import register
-from studies.driving_data import (
+from studies._app.run import RunContext, resolve
+from studies._app.registry import register
+from studies.driving.data import (
     SOUND_DEPARTURES,
     SOUND_SPEED_RATIO,
     train_model,
@@ -107,7 +107,7 @@ def test_figures_and_recording(smoke_run):
 
 def test_every_logged_entity_is_in_a_view_and_each_drive_has_a_view_following_its_car(
         smoke_run):
-    from studies import driving
+    from studies.driving import study as driving
 
     path = smoke_run / "recording.rrd"
     blueprint = driving.blueprint()
@@ -243,7 +243,7 @@ def test_model_selection_correlates_every_measure_with_fidelity(tmp_path, smoke_
     assert len(labels) == 8  # 2 drivers x 2 previous-state sizes x 2 unit counts
     from scipy.stats import spearmanr
 
-    from studies.model_selection import MEASURES, TOP_PICKS
+    from studies.driving.model_selection import MEASURES, TOP_PICKS
 
     value = lambda q: float(rows.loc[q, "reproduced"])  # noqa: E731
     means = {}

@@ -15,7 +15,6 @@ from hmmskill import (
     stochastic_similarity,
     symmetric_similarity,
 )
-from hmmskill.metrics import free_parameters
 from hmmskill.topology import random_stochastic
 
 hmmlearn_hmm = pytest.importorskip("hmmlearn.hmm")
@@ -478,7 +477,7 @@ def test_aic_and_bic_from_the_free_parameters(topology):
     seqs = data(7)
     X, lengths = joined(seqs)
     model = DiscreteHMM(3, 6, topology, random_state=0).fit(seqs)
-    k, logp, n = free_parameters(model), model.score(seqs), len(X)
+    k, logp, n = model.free_parameters(), model.score(seqs), len(X)
     assert model.aic(seqs) == pytest.approx(-2 * logp + 2 * k, rel=1e-12)
     assert model.bic(X, lengths) == pytest.approx(-2 * logp + k * np.log(n), rel=1e-12)
     if topology == "ergodic":  # hmmlearn counts every entry, so only ergodic agrees
@@ -486,7 +485,7 @@ def test_aic_and_bic_from_the_free_parameters(topology):
         assert model.aic(X, lengths) == pytest.approx(ref.aic(X, lengths), rel=1e-10)
         assert model.bic(X, lengths) == pytest.approx(ref.bic(X, lengths), rel=1e-10)
     frozen = DiscreteHMM(3, 6, topology, params="e")
-    assert free_parameters(frozen) == 3 * 5
+    assert frozen.free_parameters() == 3 * 5
 
 
 def test_partial_fit_counts_are_dropped_by_a_new_fit():

@@ -13,8 +13,8 @@ from test_byod import results, run_app, run_inprocess
 
 from hmmskill.examples import operation
 from hmmskill.io.trajectories import TrajectoryError, load_trajectory, save_trajectory
-from studies.app import InputError
-from studies.validate import CompareData
+from studies._app.run import InputError
+from studies.own_data.validate import CompareData
 
 QUICK = ["study.n_boot=20", "study.heldout=false"]
 

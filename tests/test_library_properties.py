@@ -12,7 +12,7 @@ from hmmskill import (
     stochastic_similarity,
     symmetric_similarity,
 )
-from hmmskill.metrics import free_parameters, iterations_to_converge, roc_auc
+from hmmskill.metrics import iterations_to_converge, roc_auc
 from hmmskill.similarity import similarity_matrix, split_subsequences
 from hmmskill.spectra import Normalizer, n_windows, short_time_spectra
 from hmmskill.topology import start_mask, transition_mask
@@ -100,11 +100,11 @@ def test_free_parameters_count_the_allowed_entries(case):
     N, M = model.n_states, model.alphabet_sizes[0]
     mask = transition_mask(N, model.topology, model.max_jump)
     starts = start_mask(N, model.topology).sum()
-    assert free_parameters(model) == (starts - 1) + (mask.sum() - N) + N * (M - 1)
+    assert model.free_parameters() == (starts - 1) + (mask.sum() - N) + N * (M - 1)
     for params in ("", "s", "t", "e", "st", "te"):
         part = DiscreteHMM(N, M, model.topology, model.max_jump, params=params)
         expected = {"s": starts - 1, "t": mask.sum() - N, "e": N * (M - 1)}
-        assert free_parameters(part) == sum(expected[c] for c in params)
+        assert part.free_parameters() == sum(expected[c] for c in params)
 
 
 @settings(max_examples=30, deadline=None)

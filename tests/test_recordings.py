@@ -22,8 +22,8 @@ from hmmskill.io.recording import (
     series_off_timeline,
     series_view,
 )
-from studies.app import resolve
-from studies.config import register, study_modules
+from studies._app.run import resolve
+from studies._app.registry import all_studies, register
 
 STUDIES = {
     "toy": [],
@@ -60,7 +60,7 @@ def test_every_logged_entity_is_in_a_view_that_draws_it(workdir, study, sm2_smok
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
         settings, _ = resolve(compose(config_name="config",
                                       overrides=[f"study={study}", *FAST, *STUDIES[study]]))
-    module = study_modules()[study]
+    module = all_studies()[study]
     for blueprint in (module.blueprint(settings), module.blueprint()):  # run's, generic
         assert entities_outside_views(path, blueprint) == []
         # every time series is on the timeline the blueprint opens the viewer at, so no

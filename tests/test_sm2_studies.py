@@ -12,7 +12,7 @@ import pytest  # noqa: E402
 from omegaconf import OmegaConf  # noqa: E402
 
 from hmmskill.io.recording import read_bars, read_row_counts  # noqa: E402
-from hmmskill.metrics import free_parameters, iterations_to_converge, roc_auc  # noqa: E402
+from hmmskill.metrics import iterations_to_converge, roc_auc  # noqa: E402
 from hmmskill.monitor import (  # noqa: E402
     DETECTORS,
     alarm_starts,
@@ -22,9 +22,9 @@ from hmmskill.monitor import (  # noqa: E402
 from hmmskill.worlds.sm2 import record_operation  # noqa: E402
 from hmmskill.worlds.sm2.io import from_arrays, to_arrays  # noqa: E402
 from studies import sm2  # noqa: E402
-from studies.config import EncoderConfig  # noqa: E402
-from studies.sm2_cartesian import Sm2Cartesian  # noqa: E402
-from studies.sm2_joint import Sm2Joint  # noqa: E402
+from studies._app.config import EncoderConfig  # noqa: E402
+from studies.sm2.schema import Sm2Cartesian  # noqa: E402
+from studies.sm2.schema import Sm2Joint  # noqa: E402
 
 SPACES = ("cartesian", "joint", "velocity")
 FIGURES = {"cartesian": 8, "joint": 9, "velocity": 10}
@@ -204,7 +204,7 @@ def test_the_joint_study_reports_the_codebook_paper_000_allows(runs):
     n_windows = int(pd.read_csv(runs["joint"][0] / "scores.csv").n_symbols.sum())
     sizes = {int(q.split("_")[1].split("/")[0]): int(v) for q, v in table.items()
              if q.startswith("budget/levels_")}
-    assert sizes == {m: free_parameters(Sm2Joint().hmm.build([m] * 7, 0)) for m in sizes}
+    assert sizes == {m: Sm2Joint().hmm.build([m] * 7, 0).free_parameters() for m in sizes}
     assert sizes[chosen] * 10 <= n_windows  # within the budget
     assert all(sizes[m] * 10 > n_windows for m in sizes if m > chosen)  # the largest
     for quantity in ("budget/auc/total", "budget/monitor/window_auc"):

@@ -15,8 +15,8 @@ from test_byod import error_chain, run_inprocess
 from hmmskill.io.cache import ArrayCache
 from hmmskill.io.recording import read_row_counts
 from hmmskill.worlds import difference as toy
-from studies.app import InputError, resolve
-from studies.config import register, study_modules
+from studies._app.run import InputError, resolve
+from studies._app.registry import all_studies, register
 
 ROOT = Path(__file__).resolve().parents[1]
 STUDY_NAMES = sorted(p.stem for p in (ROOT / "conf" / "study").glob("*.yaml"))
@@ -35,7 +35,7 @@ def composed(*overrides):
 
 
 def test_every_study_yaml_has_a_module_and_the_other_way_round():
-    assert sorted(study_modules()) == STUDY_NAMES
+    assert sorted(all_studies()) == STUDY_NAMES
     assert "toy" in STUDY_NAMES
 
 
@@ -45,7 +45,7 @@ def test_every_study_composes_and_validates_at_every_scale(name, scale):
     cfg = composed(f"study={name}", f"scale={scale}")
     study, scale_cfg = resolve(cfg)
     assert study.name == name and scale_cfg.name == scale
-    assert type(study) is study_modules()[name].SCHEMA
+    assert type(study) is all_studies()[name].schema
 
 
 def test_scale_picks_sizes_and_an_override_beats_both():
@@ -333,7 +333,7 @@ def test_toy_sigmas_match_the_library_by_hand(smoke_sweep):
         stochastic_similarity,
         symmetric_similarity,
     )
-    from studies.app import RunContext
+    from studies._app.run import RunContext
 
     study, _ = resolve(composed("study=toy", "scale=smoke"))
     ctx = RunContext(smoke_sweep, 0, "smoke", cache=None, recording=None)

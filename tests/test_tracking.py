@@ -14,11 +14,11 @@ from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 from scipy import stats
 
-from studies import runfolder
-from studies.config import register
-from studies.report import write_report
+from studies._app import runfolder
+from studies._app.registry import register
+from studies._app.report import write_report
 from studies.sm2.goals import GOALS
-from studies.summary import COLUMNS
+from studies._app.summary import COLUMNS
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -298,7 +298,7 @@ def test_a_run_refuses_a_folder_that_a_live_run_owns(tmp_path):
 def test_a_lock_is_free_once_its_owner_has_died(tmp_path):
     folder = tmp_path / "run"
     holder = subprocess.Popen([sys.executable, "-c", (
-        "import sys, time; from studies import runfolder; "
+        "import sys, time; from studies._app import runfolder; "
         f"runfolder.claim({str(folder)!r}); print('held', flush=True); time.sleep(60)")],
         stdout=subprocess.PIPE, text=True)
     try:

@@ -1,5 +1,5 @@
 # The driving world that study=driving and study=model_selection share
-# (studies/driving_data.py): the two subjects, their demonstrations, their models'
+# (studies/driving/data.py): the two subjects, their demonstrations, their models'
 # training and choice, and the validating HMMs. Drives and models are cached, so the two
 # studies reuse each other's when these settings agree.
 defaults:

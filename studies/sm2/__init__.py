@@ -18,13 +18,13 @@ only in their schema's SPACE and defaults. Each study:
 
 Modules: `schema` (settings), `data` (simulation, cached), `training` (encoding,
 Baum-Welch, Figure 7), `ranking`, `online`, `detection` (the monitor), `replay`
-(selection and the recording), `figures`, `study` (blueprint and run).
+(selection and the recording), `figures`, `study` (the three studies: their schemas,
+the blueprint and the run).
 """
 
 from .data import SIMULATION
 from .figures import monitor_curve_plot
 from .online import online_models
 from .schema import Sm2Study
-from .study import blueprint, run
 
-__all__ = ["SIMULATION", "Sm2Study", "blueprint", "monitor_curve_plot", "online_models", "run"]
+__all__ = ["SIMULATION", "Sm2Study", "monitor_curve_plot", "online_models"]

@@ -9,7 +9,7 @@ import dataclasses
 import numpy as np
 
 from hmmskill.length_control import residual_auc, stratified_auc
-from hmmskill.metrics import free_parameters, roc_auc
+from hmmskill.metrics import roc_auc
 
 from .detection import mean_rows, measure
 from .folds import stratified_folds
@@ -25,7 +25,7 @@ def parameter_budget(study: Sm2Study, operations, n_windows: int, ctx) -> None:
     streams = columns if study.encoder.layout == "streams" else 1
     fits = []
     for levels in cfg.levels:
-        n_params = free_parameters(study.hmm.build([levels] * streams, 0))
+        n_params = study.hmm.build([levels] * streams, 0).free_parameters()
         fits.append(n_params * cfg.symbols_per_parameter <= n_windows)
         ctx.results.add(f"budget/levels_{levels}/free_parameters", n_params,
                         note=f"{n_windows / n_params:.2f} training symbols per parameter"

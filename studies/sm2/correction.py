@@ -17,7 +17,7 @@ from hmmskill.monitor import alarm_starts, window_end_samples
 from hmmskill.worlds import sm2
 from hmmskill.worlds.sm2 import arm, closed_loop
 
-from ..app import RunContext
+from .._app.run import RunContext
 from .replay import _archetype
 
 #: Where the raw and the corrected arm are drawn (m, world frame): side by side.

@@ -11,7 +11,7 @@ from hmmskill.io.progress import progress
 from hmmskill.worlds import sm2
 from hmmskill.worlds.sm2.io import FORMAT_VERSION, from_arrays, to_arrays
 
-from ..app import RunContext
+from .._app.run import RunContext
 from .schema import Sm2Study
 
 log = logging.getLogger(__name__)

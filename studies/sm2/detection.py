@@ -10,7 +10,12 @@ import dataclasses
 import numpy as np
 
 from hmmskill.metrics import roc_auc
-from hmmskill.monitor import alarm_starts, budget_threshold, score_alarms, window_end_samples
+from hmmskill.monitor import (
+    alarm_starts,
+    budget_threshold,
+    score_alarms,
+    window_end_samples,
+)
 
 from .figures import monitor_curve_plot, monitor_example_plot
 from .folds import FoldModel, fit_folds

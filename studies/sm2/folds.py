@@ -15,7 +15,7 @@ from hmmskill.correction import Reference
 from hmmskill.encoding import SymbolEncoder
 from hmmskill.hmm import DiscreteHMM
 
-from ..app import InputError
+from .._app.run import InputError
 from .schema import SIGNALS, Sm2Study
 
 log = logging.getLogger(__name__)

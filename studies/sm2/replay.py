@@ -10,7 +10,7 @@ from hmmskill.monitor import window_end_samples
 from hmmskill.worlds import sm2
 from hmmskill.worlds.sm2 import arm
 
-from ..app import RunContext
+from .._app.run import RunContext
 from .schema import SIGNALS
 
 #: Where each run of the arm is drawn in the 3D view (m, world frame): side by side.

@@ -10,7 +10,7 @@ from hmmskill.spectra import SPECTRA
 from hmmskill.worlds import sm2
 from hmmskill.worlds.sm2 import closed_loop
 
-from ..config import (
+from .._app.config import (
     EncoderConfig,
     HMMConfig,
     check_model,
@@ -257,3 +257,48 @@ class Sm2Study:
     def operator_params(self) -> sm2.OperatorParams:
         return sm2.OperatorParams(quality_mix=tuple(float(p) for p in self.quality_mix))
 
+
+
+@dataclass
+class Sm2Cartesian(Sm2Study):
+    """Paper 001, experiment 1 (Figures 7 and 8): Z position of the tool, one codebook
+    of 256, B is 256 x 5, 15 iterations."""
+
+    SPACE = "cartesian"
+    FIGURE = 8
+    PAPER = {"best": 95, "worst": 60}
+
+    name: str = "sm2_cartesian"
+
+
+@dataclass
+class Sm2Joint(Sm2Study):
+    """Paper 001, experiment 2 (Figure 9): seven streams, one codebook of 256 per joint,
+    seven 256 x 5 output matrices whose product is the emission (Eqs. 10, 14, 15), 15
+    iterations."""
+
+    SPACE = "joint"
+    FIGURE = 9
+    PAPER = {"best": 77, "worst": 4}
+
+    name: str = "sm2_joint"
+    monitor: MonitorConfig = field(default_factory=lambda: MonitorConfig(encoding="waveform"))
+    encoder: EncoderConfig = field(default_factory=lambda: EncoderConfig(
+        window=16, hop=8, spectrum="amplitude", fft_mode="twosided", layout="streams",
+        n_levels=256))
+    sluggish: SluggishConfig = field(default_factory=lambda: SluggishConfig(enabled=False))
+
+
+@dataclass
+class Sm2Velocity(Sm2Study):
+    """Paper 001, experiment 3 (Figure 10): Z velocity of the tool, one codebook of 256,
+    B is 256 x 5, 12 iterations."""
+
+    SPACE = "velocity"
+    FIGURE = 10
+    PAPER = {"best": 49, "worst": 4}
+
+    name: str = "sm2_velocity"
+    monitor: MonitorConfig = field(
+        default_factory=lambda: MonitorConfig(encoding="relative_waveform"))
+    hmm: HMMConfig = field(default_factory=lambda: HMMConfig(n_iter=12))

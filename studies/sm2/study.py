@@ -9,7 +9,7 @@ import rerun.blueprint as rrb
 
 from hmmskill.io.recording import bar_view, series_view
 
-from ..app import RunContext
+from .._app.run import RunContext
 from .budget import parameter_budget
 from .correction import correction
 from .data import data_rows, load_operations
@@ -20,9 +20,12 @@ from .goals import goals
 from .online import online
 from .ranking import ranking_results, write_scores
 from .replay import selection
-from .schema import Sm2Study
+from .schema import Sm2Cartesian, Sm2Joint, Sm2Study, Sm2Velocity
 from .sluggish import sluggish
 from .training import encode, train, training_results
+
+#: the three studies (``studies._app.registry``): their schemas, one run
+__all__ = ["Sm2Cartesian", "Sm2Joint", "Sm2Velocity", "blueprint", "run"]
 
 
 def blueprint(study=None) -> rrb.Blueprint:

@@ -6,10 +6,10 @@ import logging
 
 import numpy as np
 
-from hmmskill.metrics import free_parameters, iterations_to_converge
+from hmmskill.metrics import iterations_to_converge
 
-from ..app import InputError, RunContext
-from ..config import check_codebook
+from .._app.config import check_codebook
+from .._app.run import InputError, RunContext
 from .figures import convergence_plot
 from .schema import SIGNALS, Sm2Study
 
@@ -59,7 +59,7 @@ def training_results(study, hmm, curve, per_iteration, best, worst, lengths, ctx
                         paper="converged after about 6",
                         note="share of the training log-likelihood's total rise reached "
                              "after 6 iterations")
-    n_params = free_parameters(hmm)
+    n_params = hmm.free_parameters()
     ctx.results.add("hmm/free_parameters", n_params,
                     note=f"{lengths.sum()} training symbols, "
                          f"{lengths.sum() / n_params:.2f} per parameter (paper 000 asks for "

@@ -3,7 +3,7 @@
 Each synthetic driver (the paper's subjects cannot be recorded) drives a random road for
 about ten minutes (the source); a cascade network learns its control strategy from
 10,000 samples of another ten minutes in which the car was perturbed (DART: the
-driver's corrections are the labels; ``studies/driving_data.py``) and then drives a new
+driver's corrections are the labels; ``studies/driving/data.py``) and then drives a new
 road of the same statistics in closed loop. The commands {delta, P} of the four drives
 (two sources, two models) are turned into symbols with one codebook built from both
 drivers' source data, a 5-state left-right HMM is trained on each driver's source
@@ -34,9 +34,9 @@ from hmmskill.similarity import (
 )
 from hmmskill.worlds.driving import Road
 
-from .app import RunContext
-from .config import block_text, check_block, require_positive
-from .driving_data import (
+from .._app.config import block_text, check_block, require_positive
+from .._app.run import RunContext
+from .data import (
     DRIVERS,
     SOUND_DEPARTURES,
     SOUND_SPEED_RATIO,
@@ -76,7 +76,6 @@ class DrivingStudy(DrivingSettings):
         check_block("study.bootstrap_block", self.bootstrap_block)
 
 
-SCHEMA = DrivingStudy
 
 
 #: Half the extent (m) of the box a 3-D view keeps in sight around each car.

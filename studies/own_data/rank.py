@@ -24,11 +24,17 @@ import rerun.blueprint as rrb
 from hmmskill.io.figures import ranking_plot
 from hmmskill.io.recording import bar_view, series_view
 from hmmskill.io.trajectories import Trajectory, TrajectoryError
-from hmmskill.metrics import free_parameters, roc_auc
+from hmmskill.metrics import roc_auc
 
-from .app import RunContext
-from .config import EncoderConfig, HMMConfig, check_model, require, require_positive
-from .validate import (
+from .._app.config import (
+    EncoderConfig,
+    HMMConfig,
+    check_model,
+    require,
+    require_positive,
+)
+from .._app.run import RunContext
+from .data import (
     FLOOR_ZERO,
     SOURCE,
     DataConfig,
@@ -83,7 +89,6 @@ class RankStudy:
                 ">= 0")
 
 
-SCHEMA = RankStudy
 VALUE_COLUMN = "value"  # a user's own data: nothing is reproduced
 
 
@@ -173,7 +178,7 @@ def run(study: RankStudy, ctx: RunContext) -> None:
     rank = np.empty(len(order), dtype=int)
     rank[order] = np.arange(1, len(order) + 1)
 
-    ctx.results.add("hmm/free_parameters", free_parameters(hmm), note="; ".join(filter(None, [
+    ctx.results.add("hmm/free_parameters", hmm.free_parameters(), note="; ".join(filter(None, [
         f"{study.hmm.n_states}-state {study.hmm.topology}, alphabet {encoder.n_symbols_}; "
         f"{lengths.sum()} training symbols in {len(operations)} operations", budget])))
     _training(ctx, hmm, curve, names, order)

@@ -1,6 +1,6 @@
 """``report.md``: every run's results beside the paper's, a sweep's summary on top.
 
-After a multirun the sweep folder gets ``summary.csv`` (``studies.summary``), a figure
+After a multirun the sweep folder gets ``summary.csv`` (``studies._app.summary``), a figure
 per study of ours across seeds beside the paper (``summary_STUDY.png``), a figure per
 swept key (``sweep_STUDY_KEY.png``) and ``report.md``, which starts with the summary.
 A single run gets a ``report.md`` of its own in its run folder.
@@ -20,7 +20,7 @@ from hmmskill.io.atomic import write_text
 from hmmskill.io.figures import save_figure
 from hmmskill.io.results import value_column
 
-from .config import study_modules
+from .registry import all_studies
 from .runfolder import safe_name
 from .summary import (
     CONFIDENCE,
@@ -113,7 +113,7 @@ def _summary_section(runs: list[Run], summary: pd.DataFrame,
     if incomplete:
         lines += ["**Incomplete runs, left out:** " + ", ".join(
             f"`{r.folder.name}`" for r in incomplete), ""]
-    modules = study_modules()
+    studies = all_studies()
     for study in dict.fromkeys(summary["study"]):
         lines += [f"### {study}", ""]
         for fig in figures.get(study, []):
@@ -124,7 +124,7 @@ def _summary_section(runs: list[Run], summary: pd.DataFrame,
             seeds = sorted({r.seed for r in complete if r.study == s and r.group == group})
             lines += [f"#### `{group}`: {len(seeds)} seeds "
                       f"({', '.join(map(str, seeds))})", ""]
-            hook = getattr(modules.get(study), "summary_tables", None)
+            hook = studies[study].summary_tables if study in studies else None
             for title, table in hook(rows) if hook else ():
                 lines += [f"{title}:", ""] + _frame_table(table)
             paper = (rows["paper"] != "") | rows["quantity"].map(is_binary)

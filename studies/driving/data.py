@@ -63,8 +63,8 @@ from hmmskill.worlds.driving import (
     model_features,
 )
 
-from .app import RunContext
-from .config import EncoderConfig, HMMConfig, mirror, require, require_positive
+from .._app.config import EncoderConfig, HMMConfig, mirror, require, require_positive
+from .._app.run import RunContext
 
 log = logging.getLogger(__name__)
 
@@ -76,7 +76,7 @@ SOUND_DEPARTURES = 2
 #: The code that makes a drive, and a trained and tested model: hashed into their cache
 #: keys (hmmskill.io.cache), so an edit to any of it is never answered from the cache.
 DRIVE_CODE = ("hmmskill.worlds.driving", "numpy", "mujoco", "dm_control")
-MODEL_CODE = (*DRIVE_CODE, "hmmskill.cascade", "hmmskill._ndekf", "studies.driving_data",
+MODEL_CODE = (*DRIVE_CODE, "hmmskill.cascade", "hmmskill._ndekf", "studies.driving.data",
               "numba")
 
 RoadSpecConfig = mirror(RoadSpec, "study.road", __name__)

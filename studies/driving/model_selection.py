@@ -43,9 +43,9 @@ from hmmskill.similarity import (
     symmetric_similarity,
 )
 
-from .app import RunContext
-from .config import require, require_list
-from .driving_data import (
+from .._app.config import require, require_list
+from .._app.run import RunContext
+from .data import (
     DRIVERS,
     DrivingSettings,
     command_symbols,
@@ -92,7 +92,6 @@ class ModelSelectionStudy(DrivingSettings):
                     getattr(self.offline, key), "> 0")
 
 
-SCHEMA = ModelSelectionStudy
 
 
 def blueprint(study=None) -> rrb.Blueprint:

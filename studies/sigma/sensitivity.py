@@ -23,7 +23,6 @@ import numpy as np
 import pandas as pd
 import rerun.blueprint as rrb
 
-from hmmskill.metrics import free_parameters
 from hmmskill.similarity import (
     bootstrap_similarity,
     stochastic_similarity,
@@ -31,8 +30,7 @@ from hmmskill.similarity import (
 )
 from hmmskill.worlds import difference as toy
 
-from .app import InputError, RunContext
-from .config import (
+from .._app.config import (
     EncoderConfig,
     HMMConfig,
     block_text,
@@ -41,7 +39,9 @@ from .config import (
     require_list,
     require_positive,
 )
-from .driving_data import (
+from .._app.run import InputError, RunContext
+from .._app.symbols import encode, pieces_of, train_hmm
+from ..driving.data import (
     DRIVERS,
     DrivingSettings,
     driving_findings,
@@ -49,14 +49,7 @@ from .driving_data import (
     source_drive,
     train_model,
 )
-from .sigma_data import (
-    ToyWorld,
-    as_runs,
-    encode,
-    pieces_of,
-    toy_inputs,
-    train_hmm,
-)
+from ..toy.world import ToyWorld, as_runs, toy_inputs
 
 log = logging.getLogger(__name__)
 CHOICES = ("n_states", "n_levels", "window", "subsequence", "training_fraction", "init")
@@ -91,7 +84,6 @@ class SensitivityStudy(DrivingSettings):
                      "fractions in (0, 1]", lambda v: 0 < v <= 1)
 
 
-SCHEMA = SensitivityStudy
 
 
 @dataclass
@@ -227,7 +219,7 @@ def _evaluate(study, world: World, s: dict, ctx: RunContext) -> list[dict]:
                          "low": low, "high": high})
         n_train = sum(len(p) for p in train[u])
         rows.append({"kind": "budget", "cell": f"{world.name}/{u}",
-                     "sigma": n_train / free_parameters(hmms[u]), "low": np.nan,
+                     "sigma": n_train / hmms[u].free_parameters(), "low": np.nan,
                      "high": np.nan, "pieces": len(train[u])})
     for a, b in world.pairs:
         rows.append({"kind": "symmetric", "cell": f"{world.name}/{a}/{b}",

@@ -47,18 +47,12 @@ from hmmskill.similarity import stochastic_similarity, symmetric_similarity
 from hmmskill.worlds import difference
 from hmmskill.worlds.graded import DRIVER_FAMILIES, TOY_FAMILIES, toy_variant
 
-from .app import RunContext
-from .config import HMMConfig, require, require_list, require_positive
-from .driving_data import DRIVERS, DrivingSettings, source_drive, train_model
-from .sigma_data import (
-    ToyWorld,
-    as_runs,
-    encode,
-    graded_drive,
-    pieces_of,
-    toy_inputs,
-    train_hmm,
-)
+from .._app.config import HMMConfig, require, require_list, require_positive
+from .._app.run import RunContext
+from .._app.symbols import encode, pieces_of, train_hmm
+from ..driving.data import DRIVERS, DrivingSettings, source_drive, train_model
+from ..toy.world import ToyWorld, as_runs, toy_inputs
+from .data import graded_drive
 
 log = logging.getLogger(__name__)
 
@@ -127,7 +121,6 @@ class MeasuresStudy(DrivingSettings):
                 self.graded_drivers, f"a subset of {DRIVERS}")
 
 
-SCHEMA = MeasuresStudy
 
 
 @dataclass

@@ -28,8 +28,9 @@ from hmmskill.io.recording import Recording
 from hmmskill.io.results import ResultTable
 from hmmskill.io.trajectories import TrajectoryError
 
-from .config import check_model, settings, study_modules
-from .runfolder import LOCK_NAME  # (importing it registers ${unique:} and ${safe_name:})
+from .config import check_model
+from .registry import all_studies, settings
+from .runfolder import LOCK_NAME  # also registers ${unique:} and ${safe_name:}
 
 log = logging.getLogger(__name__)
 
@@ -75,7 +76,7 @@ def resolve(cfg: DictConfig):
     OmegaConf.resolve(cfg)
     try:
         config = OmegaConf.to_object(cfg)  # checks the top-level keys (seed) too
-        study = settings(study_modules()[cfg.study.name].SCHEMA, config)
+        study = settings(all_studies()[cfg.study.name].schema, config)
         check_model(study)
     except ValueError as exc:  # a schema's __post_init__ check, naming the key
         raise InputError(str(exc)) from exc
@@ -158,17 +159,17 @@ def _run(cfg: DictConfig, output_dir: Path) -> None:
     _check_cache_dir(cfg)
     study, scale = resolve(cfg)
     _progress_line(HydraConfig.get())
-    module = study_modules()[study.name]
+    entry = all_studies()[study.name]
     log.info("study %s at scale %s, seed %d -> %s", study.name, scale.name, cfg.seed,
              output_dir)
     started = time.perf_counter()
     with Recording(output_dir / "recording.rrd", "hmmskill",
                    recording_id=f"{study.name}-{scale.name}-seed{cfg.seed}",
-                   blueprint=module.blueprint(study)) as recording:
+                   blueprint=entry.blueprint(study)) as recording:
         ctx = RunContext(output_dir, cfg.seed, scale.name,
                          ArrayCache(cfg.cache_dir, enabled=cfg.use_cache), recording,
-                         results=ResultTable(getattr(module, "VALUE_COLUMN", "reproduced")))
-        module.run(study, ctx)
+                         results=ResultTable(entry.value_column))
+        entry.run(study, ctx)
     ctx.results.write(output_dir / "results.csv")
     log.info("study %s done in %.1f s: %d results in %s", study.name,
              time.perf_counter() - started, len(ctx.results), output_dir / "results.csv")

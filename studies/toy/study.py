@@ -27,8 +27,7 @@ from hmmskill.similarity import (
 )
 from hmmskill.worlds import difference as toy
 
-from .app import RunContext
-from .config import (
+from .._app.config import (
     EncoderConfig,
     HMMConfig,
     block_text,
@@ -37,7 +36,9 @@ from .config import (
     require,
     require_positive,
 )
-from .sigma_data import as_runs, encode, pieces_of, recording_of, toy_inputs, train_hmm
+from .._app.run import RunContext
+from .._app.symbols import encode, pieces_of, recording_of, train_hmm
+from .world import as_runs, toy_inputs
 
 log = logging.getLogger(__name__)
 MODELS = ("model1", "model2", "model3")
@@ -76,7 +77,6 @@ class ToyStudy:
                 self.input_correlation, "in [0, 1)")
 
 
-SCHEMA = ToyStudy
 
 
 def blueprint(study=None) -> rrb.Blueprint:

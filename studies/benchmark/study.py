@@ -52,8 +52,8 @@ from hmmskill.spectra import short_time_spectra
 from hmmskill.topology import TOPOLOGIES, random_stochastic, start_mask, transition_mask
 from hmmskill.vq import LBG, nearest
 
-from .app import RunContext
-from .config import require, require_positive
+from .._app.config import require, require_positive
+from .._app.run import RunContext
 from .machine import LANES, multiply_add_ns
 
 log = logging.getLogger(__name__)
@@ -125,7 +125,6 @@ class BenchmarkStudy:
                             min_total=self.min_seconds, **kwargs)
 
 
-SCHEMA = BenchmarkStudy
 
 
 @dataclass(frozen=True)

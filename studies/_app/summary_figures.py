@@ -1,6 +1,6 @@
 """Figures of a sweep: ours across seeds beside the paper, and quantities against a swept key.
 
-Both take the long table of ``studies.summary.values`` (one row per run and quantity).
+Both take the long table of ``summary.values`` (one row per run and quantity).
 """
 
 from __future__ import annotations

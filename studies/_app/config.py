@@ -11,19 +11,13 @@ as ``${scale:PAPER,SMOKE}``; an override on the command line replaces the pair.
 
 from __future__ import annotations
 
-import math
-
 import dataclasses
-import importlib
-import pkgutil
+import math
 import typing
 from dataclasses import asdict, dataclass, field
-from pathlib import Path
-from types import ModuleType
 from typing import Any, Optional
 
 import numpy as np
-from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, OmegaConf
 
 from hmmskill.encoding import SymbolEncoder
@@ -257,76 +251,3 @@ class Config:
 
     def __post_init__(self):
         require(self.seed >= 0, "seed", self.seed, ">= 0")
-
-
-#: modules of the ``studies`` package that are not studies
-_NOT_STUDIES = {"__main__", "app", "config", "report", "runfolder", "summary",
-                "summary_figures"}
-
-
-def study_modules() -> dict[str, ModuleType]:
-    """Every study: a module of this package with ``SCHEMA``, ``blueprint(study)`` (the
-    recording's layout, which may follow the study's settings) and ``run``.
-
-    The study's name is its schema's ``name`` default, which is also the name of its
-    ``conf/study/NAME.yaml``.
-    """
-    package = Path(__file__).parent
-    modules = {}
-    for info in pkgutil.iter_modules([str(package)]):
-        if info.name in _NOT_STUDIES:
-            continue
-        module = importlib.import_module(f"studies.{info.name}")
-        if hasattr(module, "SCHEMA"):
-            modules[module.SCHEMA.name] = module
-    return modules
-
-
-def data_type(schema: type) -> type | None:
-    """The type of an own-data study's ``data`` block, or None for the papers' studies."""
-    if not any(f.name == "data" for f in dataclasses.fields(schema)):
-        return None
-    return typing.get_type_hints(schema)["data"]
-
-
-def _composed_type(schema: type) -> type:
-    """The study's schema as Hydra composes it: an own-data study's ``data`` block is
-    left out, since it lives at the top level (``data.KEY=...``, a key of its own that
-    completion and ``--cfg job`` show); ``settings`` puts it back."""
-    if data_type(schema) is None:
-        return schema
-    hints = typing.get_type_hints(schema)
-    fields = [(f.name, hints[f.name],
-               field(default=f.default) if f.default is not dataclasses.MISSING
-               else field(default_factory=f.default_factory))
-              for f in dataclasses.fields(schema) if f.name != "data"]
-    return dataclasses.make_dataclass(schema.__name__, fields)
-
-
-def settings(schema: type, config: Config):
-    """The study's typed settings from the converted config: for an own-data study,
-    its schema built again with the top-level ``data`` block, which runs its checks."""
-    if data_type(schema) is None:
-        require(config.data is None, "data", config.data,
-                f"left out: study {config.study.name} reads no files (data is for the "
-                "own-data studies: " + ", ".join(own_data_studies()) + ")")
-        return config.study
-    values = {f.name: getattr(config.study, f.name) for f in dataclasses.fields(config.study)}
-    return schema(**values, data=config.data)
-
-
-def own_data_studies() -> list[str]:
-    """The studies that read a user's files (``data.*``)."""
-    return [name for name, module in study_modules().items()
-            if data_type(module.SCHEMA) is not None]
-
-
-def register() -> None:
-    """Store the primary schema and each study's (``schema/study/NAME``, and an own-data
-    study's ``schema/data/NAME``) for Hydra."""
-    cs = ConfigStore.instance()
-    cs.store(name="config_schema", node=Config)
-    for name, module in study_modules().items():
-        cs.store(group="schema/study", name=name, node=_composed_type(module.SCHEMA))
-        if data_type(module.SCHEMA) is not None:
-            cs.store(group="schema/data", name=name, node=data_type(module.SCHEMA))
