@@ -63,7 +63,9 @@ hydra:
         Paths are relative to the directory you run from.
 
       == Config groups ==
-      $APP_CONFIG_GROUPS
+        study=NAME                  one of the studies above
+        scale=paper|smoke           the sizes (conf/scale/)
+        hydra/launcher=joblib|slurm|submitit_local   how a --multirun runs its jobs
 
       Tab completion (bash): eval "$$(hmmskill -sc install=bash)"
       Hydra's own options: hmmskill --hydra-help

@@ -4,7 +4,6 @@ import os
 import re
 import subprocess
 import sys
-from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
@@ -28,6 +27,7 @@ from studies._app.registry import register
 from studies.driving.data import (
     SOUND_DEPARTURES,
     SOUND_SPEED_RATIO,
+    DrivingSettings,
     train_model,
     validation_rank,
 )
@@ -151,15 +151,16 @@ def test_drive_log_round_trips_through_arrays():
         np.testing.assert_array_equal(np.asarray(getattr(back, name)), value)
 
 
-def test_driver_config_files_hold_the_library_presets():
-    from omegaconf import OmegaConf
-
+def test_the_subjects_are_the_library_presets():
+    """The two subjects' parameters have one home, the library's presets."""
     from hmmskill.worlds.driving import driver_preset
 
-    root = Path(__file__).resolve().parents[1] / "conf" / "driver"
-    for name in ("oliver", "stan"):
-        assert OmegaConf.to_container(OmegaConf.load(root / f"{name}.yaml")) == \
-            asdict(driver_preset(name))
+    drivers = DrivingSettings().drivers
+    assert list(drivers) == ["oliver", "stan"]
+    for name, subject in drivers.items():
+        assert subject.params.build() == driver_preset(name)
+    assert (drivers["oliver"].hidden_units, drivers["oliver"].prev_states) == (32, 10)
+    assert (drivers["stan"].hidden_units, drivers["stan"].prev_states) == (30, 2)
 
 
 @pytest.mark.parametrize("override, message", [

@@ -5,8 +5,10 @@ that does not exist or a value of the wrong type fails when Hydra composes the c
 and the ``__post_init__`` checks (negative sizes, unknown names) fail when the app
 converts it, in both cases before any work starts.
 
-Sizes that differ between ``scale=paper`` and ``scale=smoke`` are written in the YAML
-as ``${scale:PAPER,SMOKE}``; an override on the command line replaces the pair.
+One home for every value: a schema's defaults are the paper's study, so the Python
+API (``DrivingStudy()``) and the command line (``study=driving``) build the same
+config; the YAML only overrides, and only for ``scale=smoke`` (``conf/scale/STUDY/``
+and the shared blocks ``conf/scale/WORLD/``).
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ from dataclasses import asdict, dataclass, field
 from typing import Any, Optional
 
 import numpy as np
-from omegaconf import MISSING, OmegaConf
+from omegaconf import MISSING
 
 from hmmskill.encoding import SymbolEncoder
 from hmmskill.hmm import DiscreteHMM
@@ -26,13 +28,6 @@ from hmmskill.io.progress import progress
 from hmmskill.spectra import Normalizer, short_time_spectra
 
 SCALES = ("paper", "smoke")
-
-
-def _by_scale(paper, smoke, *, _root_):
-    return smoke if _root_.scale.name == "smoke" else paper
-
-
-OmegaConf.register_new_resolver("scale", _by_scale, replace=True)
 
 
 def require(condition: bool, key: str, value, what: str) -> None:
@@ -80,7 +75,8 @@ def mirror(spec: type, key: str, module: str, name: str | None = None,
     The library's settings classes (``RoadSpec``, ``DriverParams``, ...) are frozen,
     which Hydra cannot override; the mirror is mutable, typed the same (tuples become
     lists), and checks itself on conversion by building the library object, so its
-    errors name ``key``. ``build()`` gives the library object.
+    errors name ``key``. ``build()`` gives the library object, ``of(obj)`` the config of
+    one.
     """
     hints = typing.get_type_hints(spec)
     fields = []
@@ -89,7 +85,8 @@ def mirror(spec: type, key: str, module: str, name: str | None = None,
             continue
         default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
         if isinstance(default, (tuple, list, dict)):
-            made = dataclasses.field(default_factory=lambda d=default: type(d)(d))
+            made = dataclasses.field(default_factory=lambda d=default: (
+                list if isinstance(d, tuple) else type(d))(d))
         else:
             made = dataclasses.field(default=default)
         fields.append((f.name, hints[f.name], made))
@@ -104,9 +101,15 @@ def mirror(spec: type, key: str, module: str, name: str | None = None,
         except (TypeError, ValueError) as exc:
             raise ValueError(f"{key}: {exc}") from exc
 
+    def of(cls, obj, **changes):
+        """The config of a library object, with ``changes``."""
+        values = {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(obj).items()
+                  if k not in exclude}
+        return cls(**{**values, **changes})
+
     cls = dataclasses.make_dataclass(
         name or f"{spec.__name__}Config", fields,
-        namespace={"build": build, "__post_init__": post_init,
+        namespace={"build": build, "of": classmethod(of), "__post_init__": post_init,
                    "__doc__": f"Structured config of {spec.__module__}.{spec.__name__}."})
     cls.__module__ = module
     return cls

@@ -77,6 +77,7 @@ class OfflineMetricsConfig:
 @dataclass
 class ModelSelectionStudy(DrivingSettings):
     name: str = "model_selection"
+    model_candidates: int = 1  # one network per architecture: the grid is the choice
     prev_states_grid: List[int] = field(default_factory=lambda: [1, 2, 5, 10])
     hidden_units_grid: List[int] = field(default_factory=lambda: [5, 10, 20, 30])
     offline: OfflineMetricsConfig = field(default_factory=OfflineMetricsConfig)

@@ -62,9 +62,9 @@ class DataConfig:
     usually), in place of ``study.encoder.window`` in samples.
     """
 
-    source: Any = "examples/demos"
+    source: Any = "examples/demos/*.csv"
     columns: Optional[List[str]] = None
-    time_column: Optional[str] = None
+    time_column: Optional[str] = "time"
     names: Optional[List[str]] = None
     rate_tolerance: float = 1e-3
     skip_short: bool = False

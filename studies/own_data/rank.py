@@ -59,7 +59,7 @@ class RankData(DataConfig):
     ``good``: the label values (compared as text) that count as good performance.
     """
 
-    source: Any = "examples/operations"
+    source: Any = "examples/operations/*.csv"
     labels: Optional[str] = None
     good: List[str] = field(default_factory=lambda: ["good"])
 

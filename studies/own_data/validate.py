@@ -90,7 +90,7 @@ class ValidateStudy:
     data: CompareData = field(default_factory=CompareData)
     encoder: EncoderConfig = field(default_factory=lambda: EncoderConfig(
         spectrum="power", fft_mode="onesided", n_levels=16))
-    hmm: HMMConfig = field(default_factory=HMMConfig)
+    hmm: HMMConfig = field(default_factory=lambda: HMMConfig(n_iter=30))
     subsequence: Optional[int] = 40   # symbols per HMM sequence; null: whole trajectories
     n_boot: int = 1000
     confidence: float = 0.95

@@ -109,7 +109,7 @@ class BudgetConfig:
     rule allows (rows `budget/...`); levels: the codebook sizes swept; symbols_per_parameter:
     the least training symbols (windows) per free HMM parameter."""
 
-    enabled: bool = False
+    enabled: bool = True
     levels: List[int] = field(default_factory=lambda: [16, 32, 64, 128, 256])
     symbols_per_parameter: float = 10.0
 
@@ -131,13 +131,13 @@ class CorrectionConfig:
     likely training operation's Z velocity from the aligned point of the task) or
     "stop" (Z velocity 0: the mistaken command is refused and nothing else is done)."""
 
-    enabled: bool = False
-    policy: str = "stop"
+    enabled: bool = True
+    policy: str = "stop"  # chosen on seeds 0-4
     n_operations: Optional[int] = None
     release_windows: int = 2
-    takeover_time: float = 0.0
-    blend_time: float = 0.0
-    max_substitution_time: float = 0.0
+    takeover_time: float = 0.05
+    blend_time: float = 0.2
+    max_substitution_time: float = 2.0  # a planted mistake lasts at most about 1 s
 
     def check(self, n_operations: int, space: str) -> None:
         require(self.policy in POLICIES, "study.correction.policy", self.policy,
@@ -287,6 +287,8 @@ class Sm2Joint(Sm2Study):
         window=16, hop=8, spectrum="amplitude", fft_mode="twosided", layout="streams",
         n_levels=256))
     sluggish: SluggishConfig = field(default_factory=lambda: SluggishConfig(enabled=False))
+    correction: CorrectionConfig = field(
+        default_factory=lambda: CorrectionConfig(enabled=False))
 
 
 @dataclass

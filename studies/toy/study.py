@@ -9,8 +9,8 @@ the same statistics as the source's, against an HMM trained on the true system's
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass, field
-from typing import Optional
+from dataclasses import dataclass
+from typing import ClassVar, Optional
 
 import matplotlib.pyplot as plt
 import numpy as np
@@ -28,53 +28,49 @@ from hmmskill.similarity import (
 from hmmskill.worlds import difference as toy
 
 from .._app.config import (
-    EncoderConfig,
-    HMMConfig,
     block_text,
     check_block,
-    check_model,
     require,
     require_positive,
 )
 from .._app.run import RunContext
 from .._app.symbols import encode, pieces_of, recording_of, train_hmm
-from .world import as_runs, toy_inputs
+from .world import ToyWorld, as_runs, toy_inputs
 
 log = logging.getLogger(__name__)
 MODELS = ("model1", "model2", "model3")
 
 
 @dataclass
-class ToyStudy:
-    """Paper 000 section 2.1: Table 1, Figure 1, and sigma under a stochastic input."""
+class ToyStudy(ToyWorld):
+    """Paper 000 section 2.1: Table 1, Figure 1, and sigma under a stochastic input.
+
+    fig1_steps: Figure 1's axis. n_boot, bootstrap_block: sigma's bootstrap (subsequences
+    per block; None: round(n^(1/3)), 1: independent). coverage_runs: replications of the
+    whole toy for the intervals' coverage (0: off), the first coverage_development of
+    them to choose bootstrap_block, the rest held out; coverage_fresh_runs: fresh runs a
+    side for the sigma the interval estimates.
+    """
+
+    PREFIX: ClassVar[str] = "study"
 
     name: str = "toy"
     fig1_steps: int = 300
-    n_runs: int = 20
-    run_steps: int = 2000
-    input_std: float = 0.01
-    input_correlation: float = 0.5
-    subsequence: int = 40
     n_boot: int = 1000
     bootstrap_block: Optional[int] = None
     coverage_runs: int = 0
     coverage_development: int = 0
     coverage_fresh_runs: int = 200
-    encoder: EncoderConfig = field(default_factory=lambda: EncoderConfig(n_levels=32))
-    hmm: HMMConfig = field(default_factory=HMMConfig)
 
     def __post_init__(self):
-        check_model(self)
-        require_positive("study", self, "fig1_steps", "n_runs", "run_steps", "input_std",
-                         "subsequence", "n_boot", "coverage_fresh_runs")
+        super().__post_init__()
+        require_positive("study", self, "fig1_steps", "n_boot", "coverage_fresh_runs")
         check_block("study.bootstrap_block", self.bootstrap_block)
         require(self.coverage_runs >= 0, "study.coverage_runs", self.coverage_runs,
                 ">= 0 (0: no coverage measurement)")
         require(0 <= self.coverage_development <= self.coverage_runs,
                 "study.coverage_development", self.coverage_development,
                 f"in [0, study.coverage_runs={self.coverage_runs}]")
-        require(0 <= self.input_correlation < 1, "study.input_correlation",
-                self.input_correlation, "in [0, 1)")
 
 
 

@@ -5,6 +5,7 @@ its inputs, drawn from named streams, so that a seed gives the same inputs to
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 import numpy as np
 
@@ -22,7 +23,17 @@ from .._app.run import RunContext
 
 @dataclass
 class ToyWorld:
-    """The toy system under a stochastic input (``study=toy``'s settings)."""
+    """The toy system under a stochastic input: ``study=toy``'s settings, and the
+    ``toy`` block of the sigma studies.
+
+    n_runs stochastic runs of run_steps per process; the AR(1) input x(k) has standard
+    deviation input_std and lag-1 correlation input_correlation, the same for every
+    process; subsequence: symbols per training subsequence. The encoder takes paper
+    000's power spectral coefficients.
+    """
+
+    #: where these settings sit in the study's config, for the errors' keys
+    PREFIX: ClassVar[str] = "study.toy"
 
     n_runs: int = 20
     run_steps: int = 2000
@@ -31,15 +42,16 @@ class ToyWorld:
     subsequence: int = 40
     encoder: EncoderConfig = field(default_factory=lambda: EncoderConfig(
         spectrum="power", fft_mode="onesided", n_levels=32))
-    hmm: HMMConfig = field(default_factory=HMMConfig)
+    hmm: HMMConfig = field(default_factory=lambda: HMMConfig(n_iter=30))
 
     def __post_init__(self):
-        check_model(self, "study.toy")
-        require_positive("study.toy", self, "n_runs", "run_steps", "input_std", "subsequence")
-        require(0 <= self.input_correlation < 1, "study.toy.input_correlation",
+        key = self.PREFIX
+        check_model(self, key)
+        require_positive(key, self, "n_runs", "run_steps", "input_std", "subsequence")
+        require(0 <= self.input_correlation < 1, f"{key}.input_correlation",
                 self.input_correlation, "in [0, 1)")
-        require(self.run_steps >= self.encoder.window, "study.toy.run_steps", self.run_steps,
-                f">= study.toy.encoder.window = {self.encoder.window} (one window a run)")
+        require(self.run_steps >= self.encoder.window, f"{key}.run_steps", self.run_steps,
+                f">= {key}.encoder.window = {self.encoder.window} (one window a run)")
 
 
 def toy_inputs(world, ctx: RunContext, purpose: str,

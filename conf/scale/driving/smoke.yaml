@@ -1,0 +1,3 @@
+n_boot: 200
+view_frames: 3
+record_stride: 10

@@ -1,0 +1,3 @@
+hmm:
+  n_iter: 15
+n_boot: 200
