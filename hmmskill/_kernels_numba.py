@@ -19,9 +19,9 @@ Numerics (Rabiner's scaling, done lazily):
   restored after). Without this, a left-right model's states that the mass has left
   decay into subnormals and stay there (a fixed point of subnormal rounding near
   1e-321), and every operation on or producing a subnormal costs about a hundred times
-  a normal one: that was the 105 ms before a long Bakis fit's first iteration (issue
-  15). The states so dropped weigh less than 1e-250 of the vector's sum. (Off x86 the
-  kernels run without it: the same numbers, slower in that case.)
+  a normal one: that was the 105 ms before a long Bakis fit's first iteration. The
+  states so dropped weigh less than 1e-250 of the vector's sum. (Off x86 the kernels
+  run without it: the same numbers, slower in that case.)
 - Posteriors need no stored scales: at each backward step the normalizer
   ``g_t = sum_i alpha_t(i) beta_t(i)`` comes with the step, and gamma and xi are
   divided by it (off the recursion's chain).
@@ -311,10 +311,10 @@ def _kernel_dir() -> Path:
 
 #: Most transitions a generated kernel writes out (N^2 for an ergodic model, about
 #: (band + 1) N for a left-right one); past it, the generic kernel runs. Where
-#: generation stops paying, measured by the benchmark's ``kernels`` part (the README's
-#: benchmark section has the numbers): within this budget a kernel compiles in under a
-#: minute, once per machine, and runs about twice the generic one or better; past it
-#: the compile time grows faster than the terms, to minutes, for a smaller gain.
+#: generation stops paying, measured by the benchmark's ``kernels`` part
+#: (``docs/benchmark.md`` has the numbers): within this budget a kernel compiles in
+#: under a minute, once per machine, and runs about twice the generic one or better;
+#: past it the compile time grows faster than the terms, to minutes, for a smaller gain.
 GENERATED_MAX_TERMS = 256
 
 

@@ -256,19 +256,32 @@ def test_a_pipeline_of_encoder_and_hmm_fits_and_scores_as_the_two_steps_do():
     assert scores.shape == (3,) and np.isfinite(scores).all() and (scores < 0).all()
 
 
-def readme_block(marker: str) -> str:
-    """The README's Python block that contains ``marker``."""
-    text = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+def doc_block(document: str, marker: str) -> str:
+    """The Python block of ``document`` (README.md, docs/library.md) holding ``marker``."""
+    text = (Path(__file__).resolve().parents[1] / document).read_text()
     blocks = text.split("```python\n")[1:]
     found = [b.split("```")[0] for b in blocks if marker in b]
-    assert len(found) == 1, f"one README block with {marker!r}, found {len(found)}"
+    assert len(found) == 1, f"one {document} block with {marker!r}, found {len(found)}"
     return found[0]
 
 
-def test_the_readmes_grid_search_runs():
-    """The README's example, run as written on trajectories of its ``trajectories``."""
+def test_the_readmes_library_snippet_runs():
+    """The README's snippet as written: trajectories of the source's style score a higher
+    sigma than noise does, both in (0, 1] (64 levels for 300 symbols overfit)."""
+    sigmas = {}
+    for name, other in (("same style", pipeline_data(5, n=6)),
+                        ("noise", list(np.random.default_rng(2).standard_normal((6, 400, 1))))):
+        namespace = {"source_trajectories": pipeline_data(1, n=6), "model_trajectories": other}
+        exec(doc_block("README.md", "stochastic_similarity(hmm"), namespace)
+        assert namespace["hmm"].n_symbols_ == namespace["encoder"].n_symbols_ == 64
+        sigmas[name] = namespace["sigma"]
+    assert 0 < sigmas["noise"] < sigmas["same style"] <= 1
+
+
+def test_the_library_docs_grid_search_runs():
+    """docs/library.md's example, run as written on trajectories of its ``trajectories``."""
     namespace = {"trajectories": pipeline_data(1, n=6)}
-    exec(readme_block("GridSearchCV"), namespace)
+    exec(doc_block("docs/library.md", "GridSearchCV"), namespace)
     search = namespace["search"]
     assert set(search.best_params_) == {"symbolencoder__n_levels", "discretehmm__n_states"}
     assert len(search.cv_results_["params"]) == 4

@@ -57,10 +57,10 @@ def import_graph() -> dict[str, set[str]]:
 
 def test_the_studies_folder_is_the_framework_and_one_package_per_world():
     entries = {p.name for p in (ROOT / "studies").iterdir() if p.name != "__pycache__"}
-    assert entries == {"__init__.py", "__main__.py", "conf", "_app", "toy", "driving",
-                       "sigma", "sm2", "own_data", "benchmark"}
+    framework = {"__init__.py", "__main__.py", "docs.py", "conf", "_app"}
     worlds = {target.split(":")[0].split(".")[1] for target in STUDIES.values()}
-    assert worlds == entries - {"__init__.py", "__main__.py", "conf", "_app"}
+    assert worlds == {"toy", "driving", "sigma", "sm2", "own_data", "benchmark"}
+    assert entries == framework | worlds
 
 
 def test_the_registry_names_every_study_by_its_schema():

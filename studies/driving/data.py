@@ -70,7 +70,7 @@ from .._app.run import RunContext
 log = logging.getLogger(__name__)
 
 DRIVERS = ("oliver", "stan")
-#: A sound model (issue 9's goal): on a road, at least this share of its driver's mean
+#: A sound model: on a road, at least this share of its driver's mean
 #: speed, and at most this many lane departures per 10 minutes (the drivers have none).
 SOUND_SPEED_RATIO = 0.8
 SOUND_DEPARTURES = 2
@@ -397,7 +397,7 @@ def train_model(settings: DrivingSettings, name: str, ctx: RunContext,
 
 
 def is_sound(ratios, departures: int, minutes: float) -> bool:
-    """Did a model drive like its driver on roads of ``minutes`` each (issue 9's goal)?
+    """Did a model drive like its driver on roads of ``minutes`` each?
 
     ``ratios``: its mean speed over its driver's on each road; ``departures``: its lane
     departures on all of them. Sound: ``SOUND_SPEED_RATIO`` of the driver's speed or

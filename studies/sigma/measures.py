@@ -1,4 +1,4 @@
-"""Does sigma see what simpler measures miss (issue 11)? Measures against a known truth.
+"""Does sigma see what simpler measures miss? Measures against a known truth.
 
 Each family is a source and processes moved away from it in known, graded steps
 (``hmmskill.worlds.graded``): the toy system with ``a1`` drifting, output noise added,

@@ -1,4 +1,4 @@
-"""How far to trust sigma (issue 11): its answer against the choices paper 000 leaves open.
+"""How far to trust sigma: its answer against the choices paper 000 leaves open.
 
 One choice at a time is moved around the paper's setting (the driving study's and the
 toy study's): the HMM's states, the codebook's levels, the spectral window, the

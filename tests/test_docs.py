@@ -1,0 +1,59 @@
+"""The docs: the results pages and the README's findings table are what
+``python -m studies.docs`` renders from the committed summary, the README stays short,
+and no document speaks of the project's issues."""
+
+import re
+from pathlib import Path
+
+import pandas as pd
+
+from studies import docs
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_the_committed_pages_are_what_the_summary_renders():
+    rendered = docs.render()
+    assert set(rendered) == {ROOT / "README.md", ROOT / "docs/results/paper000.md",
+                             ROOT / "docs/results/paper001.md"}
+    for path, text in rendered.items():
+        assert path.read_text() == text, f"{path.name}: run python -m studies.docs"
+
+
+def test_every_headline_is_a_row_of_the_summary_and_reads_as_it():
+    """A headline's 'ours' is the summary row's k/n or median: changing the summary
+    changes the table."""
+    summary, meta = docs.load()
+    table = docs.findings_table(summary, meta)
+    rows = summary.set_index(["study", "quantity"])
+    for (_, _, study, quantity), line in zip(docs.HEADLINES, table[-len(docs.HEADLINES):]):
+        row = rows.loc[(study, quantity)]
+        expected = f"{row['holds']} seeds" if row["holds"] else docs.number(row["median"])
+        assert expected in line.split(" | ")[-1]
+    changed = summary.copy()
+    changed.loc[changed["quantity"] == "sigma/oliver_model/oliver", "median"] = 0.123
+    assert "0.123" in "\n".join(docs.findings_table(changed, meta))
+
+
+def test_numbers_read_as_written():
+    row = pd.Series({"holds": "", "median": 3749.0, "min": 3749.0, "max": 3749.0})
+    assert docs.ours(row) == "3749 (every seed)"
+    row = pd.Series({"holds": "", "median": 0.32776, "min": 0.2064, "max": 0.7493})
+    assert docs.ours(row) == "0.328 [0.206, 0.749]"
+    assert docs.ours(pd.Series({"holds": "4/5"})) == "4/5 seeds"
+    assert docs.cell("P(a | b)") == "P(a \\| b)"
+
+
+def test_the_readme_is_short_and_no_document_mentions_issues():
+    readme = (ROOT / "README.md").read_text()
+    assert len(readme.splitlines()) <= 200
+    documents = [ROOT / "README.md", *sorted((ROOT / "docs").rglob("*.md"))]
+    offenders = [p.relative_to(ROOT).as_posix() for p in documents
+                 if re.search(r"\bissues?\b", p.read_text(), re.IGNORECASE)]
+    assert offenders == []
+
+
+def test_every_document_the_readme_names_exists():
+    readme = (ROOT / "README.md").read_text()
+    named = set(re.findall(r"`(docs/[\w./-]+)`", readme))
+    assert named and all((ROOT / path).exists() for path in named)
