@@ -16,39 +16,23 @@ that training updates / initializes; ``monitor_`` keeps the convergence history.
 
 from __future__ import annotations
 
-import json
 import os
 import sys
-import zipfile
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import _kernels
+from . import _kernels, persistence, sequences
 from ._estimator import Estimator, is_int, is_real, not_fitted
-from .io.atomic import atomic_path
 from .topology import TOPOLOGIES, random_stochastic, start_mask, transition_mask
 
-FORMAT_NAME = "hmmskill.DiscreteHMM"
-FORMAT_VERSION = 1
 _SUM_TOL = 1e-6
 BACKENDS = ("numba", "numba_parallel", "numpy")
 PARAMS = "ste"  # start, transitions, emissions (hmmlearn's letters)
 _PARAM_NAMES = ("startprob_", "transmat_", "emissionprob_")
 #: Keyword arguments ``fit`` accepts in place of the constructor's settings.
 FIT_OVERRIDES = ("n_iter", "tol", "floor", "init_params", "init")
-#: Training settings a saved model keeps (the seed, backend and verbosity are the user's).
-_SAVED_SETTINGS = ("n_iter", "tol", "floor", "n_init", "params", "init_params")
-
-
-def refuse_masked(X, name: str) -> None:
-    """A masked array's mask would be dropped silently by ``np.asarray``: refuse it."""
-    if isinstance(X, np.ma.MaskedArray):
-        raise TypeError(
-            f"{name} is a masked array; DiscreteHMM does not model missing samples: "
-            "drop them (cut the sequence there) or fill them before fitting or scoring"
-        )
 
 
 def _alphabet_sizes(n_symbols) -> tuple[int, ...]:
@@ -302,92 +286,13 @@ class DiscreteHMM(Estimator):
 
     # ------------------------------------------------------------------ validation
     def _as_symbols(self, sequence, name: str = "sequence") -> np.ndarray:
-        """One sequence as an int64 (T, R) array, or a ValueError naming what is wrong."""
-        refuse_masked(sequence, name)
-        arr = np.asarray(sequence)
-        R = self.n_streams
-        if arr.ndim == 1 and R == 1:
-            arr = arr[:, None]
-        if arr.ndim != 2 or arr.shape[1] != R:
-            expected = "(T,) or (T, 1)" if R == 1 else f"(T, {R})"
-            raise ValueError(
-                f"{name} has shape {arr.shape}; this model has {R} stream(s), so each "
-                f"sequence must be {expected}"
-            )
-        if arr.shape[0] == 0:
-            raise ValueError(f"{name} is empty")
-        if not np.issubdtype(arr.dtype, np.integer):
-            if arr.dtype == bool or not np.issubdtype(arr.dtype, np.number):
-                raise ValueError(f"{name} must hold integer symbols, got dtype {arr.dtype}")
-            bad = ~np.isfinite(arr) | (arr != np.round(arr))
-            if bad.any():
-                t, r = np.argwhere(bad)[0]
-                raise ValueError(
-                    f"{name} must hold integer symbols; sample {t}, stream {r} is {arr[t, r].item()!r}"
-                )
-        arr = arr.astype(np.int64)
-        for r, m in enumerate(self.alphabet_sizes):
-            col = arr[:, r]
-            bad = (col < 0) | (col >= m)
-            if bad.any():
-                t = int(np.flatnonzero(bad)[0])
-                raise ValueError(
-                    f"{name}: symbol {col[t]} at sample {t}, stream {r} is out of range "
-                    f"[0, {m})"
-                )
-        return arr
+        return sequences.as_symbols(sequence, self.alphabet_sizes, name)
 
     def _validated(self, X, lengths=None, name: str = "X") -> tuple[np.ndarray, np.ndarray]:
-        """All sequences as one int64 (sum T, R) array and their lengths, checked.
+        """All sequences as one int64 (sum T, R) array and their lengths, checked."""
+        return sequences.validated(X, lengths, self.alphabet_sizes, name)
 
-        X is a list of sequences, or all samples in one array cut by ``lengths`` (see the
-        class docstring). The common case (integer arrays of the right shape, symbols in
-        range) is checked on the joined array in one pass; only when something is wrong
-        does each sequence get the slow, precise check that names it.
-        """
-        refuse_masked(X, name)
-        if lengths is not None or not isinstance(X, (list, tuple)):
-            X = self._cut(np.asarray(X), lengths, name)
-        if len(X) == 0:
-            raise ValueError(f"{name} is empty: no sequence to fit or score")
-        for i, x in enumerate(X):
-            if isinstance(x, np.ma.MaskedArray):  # the name formatted only when needed
-                refuse_masked(x, f"{name}[{i}]")
-        R = self.n_streams
-        arrays = [np.asarray(s) for s in X]
-        plain = all(a.dtype.kind in "iu" and a.size and
-                    (a.shape[1:] == (R,) if a.ndim == 2 else (a.ndim == 1 and R == 1))
-                    for a in arrays)
-        if plain:
-            # One sequence is viewed, not copied: scoring 1e7 symbols adds no 80 MB.
-            if len(arrays) == 1:
-                flat = arrays[0].reshape(len(arrays[0]), R)
-            elif all(a.ndim == 1 for a in arrays):  # joined first, shaped once
-                flat = np.concatenate(arrays).reshape(-1, R)
-            else:
-                flat = np.concatenate([a.reshape(len(a), R) for a in arrays])
-            flat = flat.astype(np.int64, copy=False)
-            sizes = np.asarray(self.alphabet_sizes)
-            if flat.min(initial=0) >= 0 and np.all(flat.max(axis=0) < sizes):
-                return flat, np.array([len(a) for a in arrays], dtype=np.int64)
-        checked = [self._as_symbols(a, f"{name}: sequence {i}") for i, a in enumerate(arrays)]
-        return np.concatenate(checked), np.array([len(a) for a in checked], dtype=np.int64)
-
-    @staticmethod
-    def _cut(X: np.ndarray, lengths, name: str) -> list[np.ndarray]:
-        """hmmlearn's layout: the sequences of X (n,) or (n, R), ``lengths`` long."""
-        if X.ndim not in (1, 2):
-            raise ValueError(f"{name} must be (n,) or (n, n_streams) with lengths, got "
-                             f"shape {X.shape}")
-        if lengths is None:
-            return [X]
-        lens = np.asarray(lengths)
-        if (lens.ndim != 1 or lens.size == 0 or not np.issubdtype(lens.dtype, np.integer)
-                or (lens < 1).any()):
-            raise ValueError(f"lengths must be a non-empty list of ints >= 1, got {lengths!r}")
-        if lens.sum() != len(X):
-            raise ValueError(f"lengths sum to {int(lens.sum())}, but {name} has {len(X)} samples")
-        return np.split(X, np.cumsum(lens)[:-1])
+    _cut = staticmethod(sequences.cut)
 
     def _check_params(self) -> None:
         """Check hand-set or loaded parameters: shapes, non-negative, rows sum to one,
@@ -714,73 +619,10 @@ class DiscreteHMM(Estimator):
 
     # ------------------------------------------------------------------ persistence
     def save(self, path: str | os.PathLike) -> None:
-        """Write a portable ``.npz`` (no pickle), atomically."""
-        self._check_params()
-        header = {
-            "format": FORMAT_NAME,
-            "version": FORMAT_VERSION,
-            "n_states": int(self.n_states),
-            "n_symbols": list(self.alphabet_sizes),
-            "topology": self.topology,
-            "max_jump": int(self.max_jump),
-            "training": {name: getattr(self, name) for name in _SAVED_SETTINGS},
-        }
-        arrays = {"header": np.array(json.dumps(header)),
-                  "startprob": self.startprob_, "transmat": self.transmat_}
-        for r, B in enumerate(self.emissionprob_):
-            arrays[f"emission_{r}"] = B
-        with atomic_path(path) as tmp, open(tmp, "wb") as fh:  # mode from the umask
-            np.savez(fh, **arrays)
+        """Write a portable ``.npz`` (no pickle), atomically (``persistence``)."""
+        persistence.save(self, path)
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> DiscreteHMM:
         """Read a model written by ``save``; a corrupt or foreign file is a ValueError."""
-        def unreadable(exc):
-            if "pickle" in str(exc):  # numpy's advice to load it with pickle: never that
-                exc = "it holds pickled Python objects, which a saved model never does"
-            return ValueError(f"{path} is not a readable hmmskill model file: {exc}")
-
-        try:
-            data = np.load(path, allow_pickle=False)
-        except FileNotFoundError:
-            raise
-        except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
-            raise unreadable(exc) from exc
-        if not isinstance(data, np.lib.npyio.NpzFile):  # a .npy: load promises ValueError
-            raise ValueError(f"{path} is not an hmmskill DiscreteHMM file: it holds one "  # noqa: TRY004
-                             "array, not a saved model's .npz archive")
-        with data:
-            try:
-                header = json.loads(str(data["header"]))
-                arrays = {k: data[k] for k in data.files}
-            except (OSError, ValueError, KeyError, zipfile.BadZipFile, EOFError) as exc:
-                raise unreadable(exc) from exc
-        if not isinstance(header, dict) or header.get("format") != FORMAT_NAME:
-            raise ValueError(f"{path} is not an hmmskill DiscreteHMM file")
-        if header.get("version") != FORMAT_VERSION:
-            raise ValueError(
-                f"{path} has format version {header.get('version')!r}; this hmmskill "
-                f"reads version {FORMAT_VERSION}"
-            )
-        try:
-            sizes = header["n_symbols"]
-            one = isinstance(sizes, list) and len(sizes) == 1
-            training = header.get("training", {})
-            if not isinstance(training, dict) or set(training) - set(_SAVED_SETTINGS):
-                raise ValueError(f"unknown training settings {training!r}")
-            model = cls(header["n_states"], sizes[0] if one else sizes, header["topology"],
-                        header["max_jump"], **training)
-        except (KeyError, TypeError, ValueError) as exc:
-            raise ValueError(f"{path} has a bad header ({exc!r})") from exc
-        model.n_symbols_ = model.n_symbols
-        try:
-            model.startprob_ = arrays["startprob"]
-            model.transmat_ = arrays["transmat"]
-            model.emissionprob_ = [arrays[f"emission_{r}"] for r in range(model.n_streams)]
-        except KeyError as exc:
-            raise ValueError(f"{path} is missing array {exc}") from exc
-        try:
-            model._check_params()
-        except ValueError as exc:
-            raise ValueError(f"{path}: {exc}") from exc
-        return model
+        return persistence.load(cls, path)

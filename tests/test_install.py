@@ -77,6 +77,12 @@ def test_the_wheel_holds_the_configs_and_the_command(installed):
 
     assert configs(conf) == configs(ROOT / "conf") and "study/toy.yaml" in configs(conf)
     assert (bin_dir / "hmmskill").is_file()
+    # the worlds' MJCF files are package data: the SM^2 arm's model builds from the wheel
+    assert (Path(where.stdout.split()[1]).parent / "worlds" / "sm2" / "arm.xml").is_file()
+    arm = run(bin_dir / "python", "-c", "from hmmskill.worlds.sm2.arm import model_xml; "
+              "import mujoco; print(mujoco.MjModel.from_xml_string(model_xml()).nu)",
+              env=env, cwd=tmp)
+    assert arm.returncode == 0 and int(arm.stdout.split()[-1]) > 7, arm.stderr[-2000:]
 
 
 def test_hmmskill_runs_the_toy_study_from_the_wheel(installed):
