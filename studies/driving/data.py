@@ -47,7 +47,7 @@ import numpy as np
 from hmmskill.cascade import CascadeNetwork, NetworkCommittee
 from hmmskill.encoding import SymbolEncoder
 from hmmskill.hmm import DiscreteHMM
-from hmmskill.similarity import split_subsequences
+from hmmskill.pipeline import cut
 from hmmskill.worlds.driving import (
     CarSpec,
     DriveLog,
@@ -66,6 +66,7 @@ from hmmskill.worlds.driving.drivers import PRESETS
 
 from .._app.config import EncoderConfig, HMMConfig, mirror, require, require_positive
 from .._app.run import RunContext
+from .._app.symbols import train_hmm
 
 log = logging.getLogger(__name__)
 
@@ -444,13 +445,11 @@ def command_symbols(settings: DrivingSettings, drives: dict[str, DriveLog],
     encoder = settings.encoder.build(random_state=ctx.seed_for("encoder"))
     encoder.fit([drives[name].commands for name in DRIVERS])
     symbols = {name: encoder.encode(d.commands) for name, d in drives.items()}
-    pieces = {name: split_subsequences(sym, settings.subsequence)
-              for name, sym in symbols.items()}
+    pieces = {name: cut([sym], settings.subsequence) for name, sym in symbols.items()}
     return encoder, symbols, pieces
 
 
 def validating_hmm(settings: DrivingSettings, encoder: SymbolEncoder, pieces,
                    name: str, ctx: RunContext) -> DiscreteHMM:
     """The left-right HMM trained on one drive's subsequences (seeded by the drive's name)."""
-    hmm = settings.hmm.build(encoder.n_symbols_, ctx.seed_for(f"hmm/{name}"))
-    return settings.hmm.fit(hmm, pieces)
+    return train_hmm(settings.hmm, encoder.n_symbols_, pieces, ctx.seed_for(f"hmm/{name}"))

@@ -37,8 +37,8 @@ from scipy.stats import spearmanr, wasserstein_distance
 
 from hmmskill.io.recording import series_view
 from hmmskill.offline import offline_errors
+from hmmskill.pipeline import cut
 from hmmskill.similarity import (
-    split_subsequences,
     stochastic_similarity,
     symmetric_similarity,
 )
@@ -131,8 +131,8 @@ def run(study: ModelSelectionStudy, ctx: RunContext) -> None:
         validations[name] = np.array([r.labels for r in validation_references(study, name,
                                                                               ctx)])
     encoder, _, pieces = command_symbols(study, {**sources, **tests}, ctx)
-    on_roads = {label: [piece for road in commands for piece in split_subsequences(
-        encoder.encode(road), study.subsequence)] for label, commands in validations.items()}
+    on_roads = {label: cut([encoder.encode(road) for road in commands], study.subsequence)
+                for label, commands in validations.items()}
     hmms = {name: validating_hmm(study, encoder, pieces[name], name, ctx) for name in DRIVERS}
     road_hmms = {name: validating_hmm(study, encoder, on_roads[name], f"{name}_validation",
                                       ctx) for name in DRIVERS}

@@ -16,7 +16,7 @@ from __future__ import annotations
 import hashlib
 import logging
 from dataclasses import dataclass, field
-from typing import Any, Dict, Optional
+from typing import Any, Dict
 
 import matplotlib.pyplot as plt
 import numpy as np
@@ -26,11 +26,11 @@ import rerun.blueprint as rrb
 from hmmskill.io.figures import similarity_heatmap
 from hmmskill.io.progress import progress
 from hmmskill.io.recording import bar_view, series_view
+from hmmskill.pipeline import cut
 from hmmskill.similarity import (
     bootstrap_similarity,
     bootstrap_symmetric_similarity,
     similarity_matrix,
-    split_subsequences,
     stochastic_similarity,
     symmetric_similarity,
 )
@@ -91,7 +91,7 @@ class ValidateStudy:
     encoder: EncoderConfig = field(default_factory=lambda: EncoderConfig(
         spectrum="power", fft_mode="onesided", n_levels=16))
     hmm: HMMConfig = field(default_factory=lambda: HMMConfig(n_iter=30))
-    subsequence: Optional[int] = 40   # symbols per HMM sequence; null: whole trajectories
+    subsequence: int = 40   # symbols per HMM sequence; 0 (pipeline.WHOLE): whole trajectories
     n_boot: int = 1000
     confidence: float = 0.95
     symbols_per_parameter: float = 10.0
@@ -101,8 +101,8 @@ class ValidateStudy:
     def __post_init__(self):
         check_model(self)
         require_positive("study", self, "n_boot", "symbols_per_parameter")
-        require(self.subsequence is None or self.subsequence > 0, "study.subsequence",
-                self.subsequence, "null or > 0")
+        require(self.subsequence >= 0, "study.subsequence", self.subsequence,
+                ">= 1, or 0 for whole trajectories")
         require(0 < self.confidence < 1, "study.confidence", self.confidence, "in (0, 1)")
         require(self.record_trajectories >= 0, "study.record_trajectories",
                 self.record_trajectories, ">= 0")
@@ -139,7 +139,8 @@ def run(study: ValidateStudy, ctx: RunContext) -> None:
     encoder.fit([t.data for t in sets[SOURCE]])
     symbols = {name: encoder.transform([t.data for t in trajectories])
                for name, trajectories in sets.items()}
-    pieces = {name: [_split(s, study.subsequence) for s in seqs]
+    # every window counts: a trajectory's last, shorter piece is kept (min_length 1)
+    pieces = {name: [cut([s], study.subsequence, min_length=1) for s in seqs]
               for name, seqs in symbols.items()}
     flat = {name: [p for ps in per_trajectory for p in ps]
             for name, per_trajectory in pieces.items()}
@@ -188,11 +189,6 @@ def run(study: ValidateStudy, ctx: RunContext) -> None:
     ctx.save_figure(_sigma_bars(sigmas, symmetric, floor, verdicts, study.confidence),
                     "sigma_bars.png")
     _per_trajectory(study, ctx, hmm, sets, pieces, flat, encoder.effective_hop)
-
-
-def _split(sequence: np.ndarray, length: int | None) -> list[np.ndarray]:
-    # Every window counts: a trajectory's last, shorter piece is kept.
-    return [sequence] if length is None else split_subsequences(sequence, length, 1)
 
 
 def content_digest(sequences: list[np.ndarray]) -> str:

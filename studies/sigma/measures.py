@@ -49,7 +49,9 @@ from hmmskill.worlds.graded import DRIVER_FAMILIES, TOY_FAMILIES, toy_variant
 
 from .._app.config import HMMConfig, require, require_list, require_positive
 from .._app.run import RunContext
-from .._app.symbols import encode, pieces_of, train_hmm
+from hmmskill.pipeline import cut
+
+from .._app.symbols import encode, train_hmm
 from ..driving.data import DRIVERS, DrivingSettings, source_drive, train_model
 from ..toy.world import ToyWorld, as_runs, toy_inputs
 from .data import graded_drive
@@ -147,7 +149,7 @@ class Scorer:
              hmm_seed: str | None = None) -> Side:
         """``hmm_seed`` names the HMM's seed as another study does, to share its HMM."""
         symbols = self.encoder.transform(trajectories)
-        pieces = pieces_of(symbols, self.subsequence)
+        pieces = cut(symbols, self.subsequence)
         hmm = train_hmm(self.hmm, self.encoder.n_symbols_, pieces,
                         self.ctx.seed_for(hmm_seed or f"measures/hmm/{purpose}"))
         samples = sample_sequences(hmm, self.jr_sequences, self.subsequence,

@@ -40,7 +40,9 @@ from .._app.config import (
     require_positive,
 )
 from .._app.run import InputError, RunContext
-from .._app.symbols import encode, pieces_of, train_hmm
+from hmmskill.pipeline import cut
+
+from .._app.symbols import encode, train_hmm
 from ..driving.data import (
     DRIVERS,
     DrivingSettings,
@@ -194,7 +196,7 @@ def _evaluate(study, world: World, s: dict, ctx: RunContext) -> list[dict]:
     hmm_cfg = replace(world.hmm, n_states=s["n_states"])
     encoder, symbols = encode(encoder_cfg, world.sets, world.sources,
                               ctx.seed_for("encoder"))
-    pieces = {name: pieces_of(seqs, s["subsequence"]) for name, seqs in symbols.items()}
+    pieces = {name: cut(seqs, s["subsequence"]) for name, seqs in symbols.items()}
     train = {name: p[:max(1, round(len(p) * s["training_fraction"]))]
              for name, p in pieces.items()}
     needed = sorted(set(world.sources) | {n for pair in world.pairs for n in pair})

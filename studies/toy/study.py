@@ -34,7 +34,9 @@ from .._app.config import (
     require_positive,
 )
 from .._app.run import RunContext
-from .._app.symbols import encode, pieces_of, recording_of, train_hmm
+from hmmskill.pipeline import cut, origins
+
+from .._app.symbols import encode, train_hmm
 from .world import ToyWorld, as_runs, toy_inputs
 
 log = logging.getLogger(__name__)
@@ -147,7 +149,7 @@ def _stochastic_similarity(study: ToyStudy, ctx: RunContext) -> None:
 
     encoder, symbols = encode(study.encoder, {k: as_runs(y) for k, y in outputs.items()},
                               ("system",), ctx.seed_for("encoder"))
-    pieces = {name: pieces_of(seqs, study.subsequence) for name, seqs in symbols.items()}
+    pieces = {name: cut(seqs, study.subsequence) for name, seqs in symbols.items()}
     log.info("toy: %d training subsequences of %d symbols", len(pieces["system"]),
              study.subsequence)
 
@@ -270,8 +272,8 @@ def _coverage_replicate(study: ToyStudy, ctx: RunContext, r: int) -> dict:
             for name, x in runs.items()}
     encoder, symbols = encode(study.encoder, runs, ("system",),
                               ctx.seed_for(f"{prefix}/encoder"))
-    pieces = {name: pieces_of(seqs, study.subsequence) for name, seqs in symbols.items()}
-    groups = {name: recording_of(seqs, study.subsequence) for name, seqs in symbols.items()}
+    pieces = {name: cut(seqs, study.subsequence) for name, seqs in symbols.items()}
+    groups = {name: origins(seqs, study.subsequence) for name, seqs in symbols.items()}
     hmm = train_hmm(study.hmm, encoder.n_symbols_, pieces["system"],
                     ctx.seed_for(f"{prefix}/hmm"))
     covered = {}

@@ -1,0 +1,107 @@
+"""Trajectories to symbols to subsequences to an HMM, as one estimator.
+
+Both papers do the same three steps: a ``SymbolEncoder`` turns each trajectory into
+symbols, each symbol sequence is cut into subsequences (paper 000, section 4.1: a
+left-right HMM runs through its states once, so a long recording is trained as many
+short sequences) or kept whole (paper 001: one operation, one sequence), and a
+``DiscreteHMM`` is trained on the pieces. ``SymbolHMM`` is that chain, as
+scikit-learn's ``Pipeline`` is for its steps: it fits the encoder and the HMM it is
+given, in place. ``cut`` and ``origins`` are the middle step alone, for code that
+encodes once and trains several HMMs.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._estimator import Estimator, is_int, not_fitted
+from .similarity import split_subsequences
+
+#: The subsequence length that keeps every sequence whole (an int, so that it can sit
+#: in a config's list of lengths beside the others).
+WHOLE = 0
+
+
+def _check_length(length) -> None:
+    if not is_int(length) or length < 0:
+        raise ValueError(f"subsequence length must be an int >= 1, or {WHOLE} (WHOLE) to "
+                         f"keep each sequence whole, got {length!r}")
+
+
+def cut(sequences, length: int = WHOLE, min_length: int | None = None) -> list[np.ndarray]:
+    """Every symbol sequence cut into consecutive pieces of ``length`` (``WHOLE``: each
+    sequence as it is); a last piece shorter than ``min_length`` (default half the
+    length) is dropped (``similarity.split_subsequences``)."""
+    _check_length(length)
+    if length == WHOLE:
+        return list(sequences)
+    return [p for s in sequences for p in split_subsequences(s, length, min_length)]
+
+
+def origins(sequences, length: int = WHOLE, min_length: int | None = None) -> np.ndarray:
+    """The index of the sequence each piece of ``cut(sequences, length, min_length)``
+    came from: the recordings a bootstrap resamples whole."""
+    _check_length(length)
+    counts = [1 if length == WHOLE else len(split_subsequences(s, length, min_length))
+              for s in sequences]
+    return np.repeat(np.arange(len(sequences)), counts)
+
+
+class SymbolHMM(Estimator):
+    """A ``SymbolEncoder`` and a ``DiscreteHMM`` trained on the encoder's symbols, cut
+    into ``subsequence``-long pieces (``WHOLE``: each trajectory one sequence; a last
+    piece shorter than ``min_length`` is dropped).
+
+    ``fit`` fits the encoder (on ``codebook`` trajectories if given, else on the
+    training trajectories) and then the HMM, both in place, as ``Pipeline`` fits its
+    steps; with ``fit_encoder=False`` the encoder is already fitted, so that several
+    HMMs share one codebook. An HMM whose ``n_symbols`` is None gets the encoder's
+    alphabet (``n_symbols_``), not the largest symbol the training data happen to hold.
+    ``encoder_`` and ``hmm_`` are the fitted steps.
+    """
+
+    def __init__(self, encoder=None, hmm=None, subsequence: int = WHOLE,
+                 min_length: int | None = None, fit_encoder: bool = True):
+        self.encoder = encoder
+        self.hmm = hmm
+        self.subsequence = subsequence
+        self.min_length = min_length
+        self.fit_encoder = fit_encoder
+
+    def fit(self, X, y=None, codebook=None, **fit_params) -> SymbolHMM:
+        """Fit on trajectories ``X`` (a list of (t, d) arrays); ``fit_params`` go to the
+        HMM's ``fit`` (``n_iter``, ``floor``, ``callback``, ...)."""
+        if self.encoder is None or self.hmm is None:
+            raise ValueError("SymbolHMM needs an encoder and an hmm, got "
+                             f"encoder={self.encoder!r}, hmm={self.hmm!r}")
+        _check_length(self.subsequence)
+        if self.fit_encoder:
+            self.encoder.fit(X if codebook is None else codebook)
+        elif codebook is not None:
+            raise ValueError("codebook given with fit_encoder=False: the encoder is "
+                             "already fitted")
+        self.encoder_ = self.encoder
+        if self.hmm.n_symbols is None:
+            self.hmm.set_params(n_symbols=self.encoder.n_symbols_)
+        self.hmm_ = self.hmm.fit(self.pieces(X), **fit_params)
+        return self
+
+    def transform(self, X) -> list[np.ndarray]:
+        """Each trajectory's symbols."""
+        return self._fitted_encoder().transform(X)
+
+    def pieces(self, X) -> list[np.ndarray]:
+        """The HMM's training sequences of trajectories ``X``."""
+        return cut(self._fitted_encoder().transform(X), self.subsequence, self.min_length)
+
+    def score_many(self, X) -> np.ndarray:
+        """log P(symbols | HMM) of each trajectory, whole."""
+        return self.hmm_.score_many(self.transform(X))
+
+    def _fitted_encoder(self):
+        encoder = getattr(self, "encoder_", None)
+        if encoder is None and not self.fit_encoder:
+            encoder = self.encoder  # fitted by its owner
+        if encoder is None:
+            raise not_fitted("this SymbolHMM is not fitted yet: call fit first")
+        return encoder
