@@ -13,9 +13,11 @@ import pytest
 
 from hmmskill.io.cache import ArrayCache
 from hmmskill.io.recording import Recording, read_row_counts
-from studies.benchmark import study as benchmark
 from studies._app.run import RunContext
-from studies.benchmark.study import OURS, BenchmarkStudy, Timing
+from studies.benchmark import kernels, timing
+from studies.benchmark import study as benchmark
+from studies.benchmark.schema import OURS, BenchmarkStudy
+from studies.benchmark.timing import Timing
 
 ROOT = Path(__file__).resolve().parents[1]
 HAVE_REFERENCES = all(importlib.util.find_spec(m) for m in ("hmmlearn", "sklearn"))
@@ -117,7 +119,7 @@ def test_the_memory_bound_holds_what_a_call_allocates():
     when the process was started by a larger one (Linux carries ``ru_maxrss`` over fork
     and exec: this test's process holds 0.8 GB while it starts the measuring one)."""
     size = 600_000_000
-    code = ("import numpy as np; from studies.benchmark.study import _peak_rise_bytes as rise; "
+    code = ("import numpy as np; from studies.benchmark.timing import peak_rise_bytes as rise; "
             f"print(rise(lambda: None), rise(lambda: np.ones({size} // 8).sum()))")
     held = np.ones(800_000_000 // 8)  # resident: written by ones
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
@@ -129,11 +131,11 @@ def test_the_memory_bound_holds_what_a_call_allocates():
 
 def test_the_limit_counts_the_band_and_the_chains():
     bakis = np.triu(np.tril(np.ones((5, 5)), 2))  # 12 transitions, 3 terms a column
-    limits = benchmark._limit_ns(bakis, 1, (0.01, 1.0))
+    limits = kernels._limit_ns(bakis, 1, (0.01, 1.0))
     assert limits == {"score": 4.0, "fit": 8.0}  # latency-bound: 2 + ceil(log2 3) ops
-    assert benchmark._limit_ns(bakis, 2, (0.01, 1.0))["score"] == 2.0  # two chains
+    assert kernels._limit_ns(bakis, 2, (0.01, 1.0))["score"] == 2.0  # two chains
     ergodic = np.ones((5, 5))
-    assert benchmark._limit_ns(ergodic, 1, (1.0, 0.1)) == {"score": 25.0, "fit": 75.0}
+    assert kernels._limit_ns(ergodic, 1, (1.0, 0.1)) == {"score": 25.0, "fit": 75.0}
 
 
 def test_without_references_our_timings_are_still_written(tmp_path):
@@ -186,7 +188,7 @@ def test_bad_settings_name_the_field(field, value):
 
 def test_a_simulator_benchmark_needs_only_a_function_in_the_list(tmp_path, monkeypatch):
     def fake_world(study, ctx):
-        seconds, steps = benchmark.best_seconds(lambda: sum(range(1000)), study.repeats)
+        seconds, steps = timing.best_seconds(lambda: sum(range(1000)), study.repeats)
         return [Timing("sim/fake_world", "python", seconds, f"{steps} summed")]
 
     monkeypatch.setattr(benchmark, "SIMULATOR_BENCHMARKS", (fake_world,))

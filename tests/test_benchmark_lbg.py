@@ -6,9 +6,9 @@ import pytest
 
 from hmmskill.io.cache import ArrayCache
 from hmmskill.io.recording import Recording
-from studies.benchmark import study as benchmark
 from studies._app.run import RunContext
-from studies.benchmark.study import BenchmarkStudy
+from studies.benchmark import study as benchmark
+from studies.benchmark.schema import BenchmarkStudy
 
 HAVE_SKLEARN = importlib.util.find_spec("sklearn") is not None
 

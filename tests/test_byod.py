@@ -34,8 +34,8 @@ from hmmskill.io.recording import logged_entities, read_row_counts
 from hmmskill.io.trajectories import TrajectoryError, load_trajectory, save_trajectory
 from hmmskill.metrics import parameter_budget, roc_auc
 from hmmskill.similarity import split_subsequences, stochastic_similarity
-from studies._app.run import RunContext, resolve, run_study
 from studies._app.registry import register
+from studies._app.run import RunContext, resolve, run_study
 
 ROOT = Path(__file__).resolve().parents[1]
 FAST = ["scale=smoke", "study.hmm.n_iter=8"]

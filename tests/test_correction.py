@@ -314,9 +314,7 @@ def test_study_rows_are_the_per_operation_table_and_only_alarmed_runs_are_simula
 
 
 def test_bad_correction_settings_fail_naming_the_key():
-    from studies.sm2.schema import CorrectionConfig
-    from studies.sm2.schema import Sm2Cartesian
-    from studies.sm2.schema import Sm2Joint
+    from studies.sm2.schema import CorrectionConfig, Sm2Cartesian, Sm2Joint
 
     with pytest.raises(ValueError, match="study.correction.enabled"):
         Sm2Joint(correction=CorrectionConfig(enabled=True))

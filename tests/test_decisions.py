@@ -7,12 +7,6 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from studies.driving.data import (
-    SOUND_DEPARTURES,
-    SOUND_SPEED_RATIO,
-    driving_findings,
-    is_sound,
-)
 from studies._app.summary import (
     COLUMNS,
     grouping,
@@ -20,6 +14,12 @@ from studies._app.summary import (
     override_key,
     summarize,
     t_interval,
+)
+from studies.driving.models import (
+    SOUND_DEPARTURES,
+    SOUND_SPEED_RATIO,
+    driving_findings,
+    is_sound,
 )
 
 

@@ -22,15 +22,15 @@ from hmmskill.io.recording import (
     series_off_timeline,
 )
 from hmmskill.worlds.driving import DriveLog, Road, RoadSpec, drive, make_driver
-from studies._app.run import RunContext, resolve
 from studies._app.registry import register
-from studies.driving.data import (
+from studies._app.run import RunContext, resolve
+from studies.driving.models import (
     SOUND_DEPARTURES,
     SOUND_SPEED_RATIO,
-    DrivingSettings,
     train_model,
     validation_rank,
 )
+from studies.driving.settings import DrivingSettings
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -115,8 +115,8 @@ def test_a_summary_figure_shows_findings_as_shares_and_leaves_constants_out():
 def test_table2_of_medians_sits_beside_the_papers_in_the_sweep_report():
     import pandas as pd
 
-    from studies.driving import study as driving
     from studies._app.report import _frame_table
+    from studies.driving import study as driving
 
     rows = pd.DataFrame({"quantity": [f"sigma/{v}/{u}" for v in driving.SEQUENCES
                                       for u in driving.DRIVERS],

@@ -14,8 +14,7 @@ from hmmskill.spectra import SIGNED, short_time_spectra
 from studies._app.config import EncoderConfig, HMMConfig
 from studies.sm2.detection import measure, minutes_outside, score_fold
 from studies.sm2.folds import CALIBRATION, fit_folds, stratified_folds
-from studies.sm2.schema import MonitorConfig
-from studies.sm2.schema import Sm2Velocity
+from studies.sm2.schema import MonitorConfig, Sm2Velocity
 
 FS = 40.0
 

@@ -73,7 +73,7 @@ def test_the_registry_names_every_study_by_its_schema():
 
 def test_no_module_imports_a_study():
     """A study's module is the registry's alone: what two studies share lives in a
-    module of its own (``own_data/data.py``, ``driving/data.py``, ...)."""
+    module of its own (``own_data/data.py``, ``driving/drives.py``, ...)."""
     study_modules = {target.split(":")[0] for target in STUDIES.values()}
     graph = import_graph()
     offenders = {name: sorted(targets & study_modules) for name, targets in graph.items()

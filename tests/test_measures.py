@@ -27,8 +27,8 @@ from hmmskill.measures import (
 from hmmskill.worlds import difference as toy
 from hmmskill.worlds.driving import driver_preset
 from hmmskill.worlds.graded import driver_variant, simulate_delayed, toy_variant
-from studies._app.run import InputError, resolve
 from studies._app.registry import register
+from studies._app.run import InputError, resolve
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from test_monitor import task_hmm  # three phases in order, two symbols of six each
 
 from hmmskill.correction import Reference
 from hmmskill.pace import PaceExecutor
-from test_monitor import task_hmm  # three phases in order, two symbols of six each
 
 WINDOW = HOP = 2
 

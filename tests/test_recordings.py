@@ -22,8 +22,8 @@ from hmmskill.io.recording import (
     series_off_timeline,
     series_view,
 )
-from studies._app.run import resolve
 from studies._app.registry import all_studies, register
+from studies._app.run import resolve
 
 STUDIES = {
     "toy": [],

@@ -23,8 +23,10 @@ from hmmskill.worlds.sm2 import record_operation  # noqa: E402
 from hmmskill.worlds.sm2.io import from_arrays, to_arrays  # noqa: E402
 from studies import sm2  # noqa: E402
 from studies._app.config import EncoderConfig  # noqa: E402
-from studies.sm2.schema import Sm2Cartesian  # noqa: E402
-from studies.sm2.schema import Sm2Joint  # noqa: E402
+from studies.sm2.schema import (
+    Sm2Cartesian,  # noqa: E402
+    Sm2Joint,  # noqa: E402
+)
 
 SPACES = ("cartesian", "joint", "velocity")
 FIGURES = {"cartesian": 8, "joint": 9, "velocity": 10}

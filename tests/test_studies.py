@@ -15,8 +15,8 @@ from test_byod import error_chain, run_inprocess
 from hmmskill.io.cache import ArrayCache
 from hmmskill.io.recording import read_row_counts
 from hmmskill.worlds import difference as toy
-from studies._app.run import InputError, resolve
 from studies._app.registry import all_studies, register
+from studies._app.run import InputError, resolve
 
 ROOT = Path(__file__).resolve().parents[1]
 STUDY_NAMES = sorted(p.stem for p in (ROOT / "conf" / "study").glob("*.yaml"))

@@ -17,8 +17,8 @@ from scipy import stats
 from studies._app import runfolder
 from studies._app.registry import register
 from studies._app.report import write_report
-from studies.sm2.goals import GOALS
 from studies._app.summary import COLUMNS
+from studies.sm2.goals import GOALS
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -45,15 +45,10 @@ from hmmskill.similarity import (
 
 from .._app.config import require, require_list
 from .._app.run import RunContext
-from .data import (
-    DRIVERS,
-    DrivingSettings,
-    command_symbols,
-    source_drive,
-    train_model,
-    validating_hmm,
-    validation_references,
-)
+from .drives import source_drive, validation_references
+from .models import train_model
+from .settings import DRIVERS, DrivingSettings
+from .symbols import command_symbols, validating_hmm
 
 log = logging.getLogger(__name__)
 

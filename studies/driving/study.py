@@ -3,7 +3,7 @@
 Each synthetic driver (the paper's subjects cannot be recorded) drives a random road for
 about ten minutes (the source); a cascade network learns its control strategy from
 10,000 samples of another ten minutes in which the car was perturbed (DART: the
-driver's corrections are the labels; ``studies/driving/data.py``) and then drives a new
+driver's corrections are the labels; ``studies/driving/models.py``) and then drives a new
 road of the same statistics in closed loop. The commands {delta, P} of the four drives
 (two sources, two models) are turned into symbols with one codebook built from both
 drivers' source data, a 5-state left-right HMM is trained on each driver's source
@@ -36,19 +36,17 @@ from hmmskill.worlds.driving import Road
 
 from .._app.config import block_text, check_block, require_positive
 from .._app.run import RunContext
-from .data import (
-    DRIVERS,
+from .drives import source_drive
+from .models import (
     SOUND_DEPARTURES,
     SOUND_SPEED_RATIO,
-    DrivingSettings,
     TrainedModel,
-    command_symbols,
     driving_findings,
     is_sound,
-    source_drive,
     train_model,
-    validating_hmm,
 )
+from .settings import DRIVERS, DrivingSettings
+from .symbols import command_symbols, validating_hmm
 
 log = logging.getLogger(__name__)
 

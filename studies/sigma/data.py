@@ -12,7 +12,8 @@ from hmmskill.worlds.driving import DriveLog, Road, drive, make_driver
 from hmmskill.worlds.graded import driver_variant
 
 from .._app.run import RunContext
-from ..driving.data import DRIVE_CODE, DrivingSettings
+from ..driving.drives import DRIVE_CODE
+from ..driving.settings import DrivingSettings
 
 log = logging.getLogger(__name__)
 

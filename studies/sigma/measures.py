@@ -43,16 +43,17 @@ from hmmskill.measures import (
     paired_rms,
     sample_sequences,
 )
+from hmmskill.pipeline import cut
 from hmmskill.similarity import stochastic_similarity, symmetric_similarity
 from hmmskill.worlds import difference
 from hmmskill.worlds.graded import DRIVER_FAMILIES, TOY_FAMILIES, toy_variant
 
 from .._app.config import HMMConfig, require, require_list, require_positive
 from .._app.run import RunContext
-from hmmskill.pipeline import cut
-
 from .._app.symbols import encode, train_hmm
-from ..driving.data import DRIVERS, DrivingSettings, source_drive, train_model
+from ..driving.drives import source_drive
+from ..driving.models import train_model
+from ..driving.settings import DRIVERS, DrivingSettings
 from ..toy.world import ToyWorld, as_runs, toy_inputs
 from .data import graded_drive
 

@@ -23,6 +23,7 @@ import numpy as np
 import pandas as pd
 import rerun.blueprint as rrb
 
+from hmmskill.pipeline import cut
 from hmmskill.similarity import (
     bootstrap_similarity,
     stochastic_similarity,
@@ -40,17 +41,10 @@ from .._app.config import (
     require_positive,
 )
 from .._app.run import InputError, RunContext
-from hmmskill.pipeline import cut
-
 from .._app.symbols import encode, train_hmm
-from ..driving.data import (
-    DRIVERS,
-    DrivingSettings,
-    driving_findings,
-    reference_drive,
-    source_drive,
-    train_model,
-)
+from ..driving.drives import reference_drive, source_drive
+from ..driving.models import driving_findings, train_model
+from ..driving.settings import DRIVERS, DrivingSettings
 from ..toy.world import ToyWorld, as_runs, toy_inputs
 
 log = logging.getLogger(__name__)

@@ -19,6 +19,7 @@ import rerun.blueprint as rrb
 from hmmskill.io.progress import progress
 from hmmskill.io.recording import bar_view, series_view
 from hmmskill.monitor import subsequence_scores
+from hmmskill.pipeline import cut, origins
 from hmmskill.similarity import (
     bootstrap_similarity,
     bootstrap_symmetric_similarity,
@@ -34,8 +35,6 @@ from .._app.config import (
     require_positive,
 )
 from .._app.run import RunContext
-from hmmskill.pipeline import cut, origins
-
 from .._app.symbols import encode, train_hmm
 from .world import ToyWorld, as_runs, toy_inputs
 

@@ -1,4 +1,4 @@
-# The driving world (studies.driving.data.DrivingSettings) at smoke scale
+# The driving world (studies.driving.settings.DrivingSettings) at smoke scale
 drive_minutes: 1.0
 train_samples: 2000
 cascade:
