@@ -30,23 +30,13 @@ is not penalised), and each candidate's initial weight scales spread over
   for ``ekf_rounds`` rounds; every round costs the same, and the last few candidates
   see many epochs. The unit whose column lowers the ridge fit's error most joins.
 
-On data like the driving study's (10,000 rows, 32 units, 4 x 8 candidates, ridge 3e-3)
-the defaults make the two trainers about equally fast, about 15 s on one core for
-Oliver's 65 inputs, and NDEKF's one-step error on held-out rows was as low or lower
-(standardised RMS 0.037/0.038 against Adam's 0.040/0.038 over two seeds; 0.0072
-against 0.0097 for Stan's 41 inputs); both models drove new roads at 0.96-1.03 times
-their driver's speed except one Adam model (0.81).
-
 The ridge matters most when the network is a controller run in closed loop on its own
-previous outputs (paper 000's driver models take the previous command as an input).
-Least squares then puts a weight of about one, often slightly more, on the previous
-command, because that input also carries what the inputs miss (the driver's reaction
-delay, slow motor noise, road beyond the preview): the one-step error is tiny, but the
-model barely corrects itself and drifts once it drives. A ridge of a few 1e-3 shrinks
-that weight below one and leaves the preview and the current state to do the work.
-In scratch runs of the driving study (10 min, 30/32 units, three seeds), 3e-3 took the
-models from 0-54 off-road events, or a standstill, to 0-2 events at 0.93-1.03 times
-their driver's mean speed (see ``ridge`` below).
+previous outputs: least squares then puts a weight of about one on the previous command
+and the model drifts once it drives; a ridge of a few 1e-3 shrinks it
+(``docs/notebook/cascade.md`` has the measurements behind these defaults).
+
+Modules: ``activations`` (the pool), ``_ridge`` (the closed-form output weights and the
+candidates' scores), ``_ndekf`` (the Kalman filter's kernel).
 
 Inputs and outputs are standardised inside ``fit``; the scaling is folded into the
 weights for ``predict_one``, the per-step fast path of a closed-loop simulation.
@@ -55,78 +45,29 @@ weights for ``predict_one``, the per-step fast path of a closed-loop simulation.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import special
 
 from hmmskill._estimator import not_fitted
 from hmmskill._ndekf import ACTIVATION_CODES, ndekf_train
 from hmmskill.io.progress import progress
+
+from ._ridge import (
+    candidate_outputs,
+    explained_fraction,
+    ridge_sse_with_column,
+    rms,
+    solve_outputs,
+    standardisation,
+)
+from .activations import ACTIVATIONS, Activation
 
 __all__ = ["ACTIVATIONS", "CascadeNetwork", "CascadeUnit"]
 
 # Standardisation needs a spread, so fit needs at least two samples.
 _MIN_SAMPLES = 2
 _TRAINERS = ("adam", "ndekf")
-
-
-def _sigmoid_scalar(a: float) -> float:
-    # Branch on the sign so that math.exp never overflows.
-    if a >= 0.0:
-        return 1.0 / (1.0 + math.exp(-a))
-    e = math.exp(a)
-    return e / (1.0 + e)
-
-
-def _gaussian_scalar(a: float) -> float:
-    return math.exp(-a * a)
-
-
-def _bessel_scalar(a: float) -> float:
-    return float(special.j0(a))
-
-
-def _sigmoid_pair(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    f = special.expit(a)
-    return f, f * (1 - f)
-
-
-def _tanh_pair(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    f = np.tanh(a)
-    return f, 1 - f * f
-
-
-def _gaussian_pair(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    f = np.exp(-a * a)
-    return f, -2 * a * f
-
-
-@dataclass(frozen=True)
-class _Activation:
-    """An activation on arrays, its value-and-derivative pair, and a scalar version.
-
-    ``pair`` serves candidate training (reusing ``f`` for ``f'`` where it can);
-    ``scalar`` works on Python floats for predict_one.
-    """
-
-    f: Callable[[np.ndarray], np.ndarray]
-    pair: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
-    scalar: Callable[[float], float]
-
-
-ACTIVATIONS: dict[str, _Activation] = {
-    "sigmoid": _Activation(special.expit, _sigmoid_pair, _sigmoid_scalar),
-    "tanh": _Activation(np.tanh, _tanh_pair, math.tanh),
-    "gaussian": _Activation(lambda a: np.exp(-a * a), _gaussian_pair, _gaussian_scalar),
-    "sine": _Activation(np.sin, lambda a: (np.sin(a), np.cos(a)), math.sin),
-    "cosine": _Activation(np.cos, lambda a: (np.cos(a), -np.sin(a)), math.cos),
-    # Nechyba and Xu's pool also held Bessel functions; j0' = -j1.
-    "bessel": _Activation(special.j0, lambda a: (special.j0(a), -special.j1(a)),
-                          _bessel_scalar),
-}
-"""Activation functions a hidden unit may take, by name."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -153,42 +94,6 @@ def _check_matrix(name: str, value, n_columns: int | None = None) -> np.ndarray:
     if not np.isfinite(array).all():
         raise ValueError(f"{name} contains NaN or infinite values")
     return array
-
-
-def _solve_outputs(
-    features: np.ndarray, targets: np.ndarray, ridge: float
-) -> tuple[np.ndarray, np.ndarray]:
-    """Ridge weights for ``[features, 1] @ W ~ targets`` (bias unpenalised), and the residual.
-
-    The penalty is ``ridge * n_samples`` so that its strength does not depend on n.
-    """
-    design = np.hstack([features, np.ones((len(features), 1))])
-    if ridge == 0:
-        weights = np.linalg.lstsq(design, targets, rcond=None)[0]
-    else:
-        gram = design.T @ design
-        penalty = np.full(design.shape[1], ridge * len(features))
-        penalty[-1] = 0.0
-        gram[np.diag_indices_from(gram)] += penalty
-        weights = np.linalg.solve(gram, design.T @ targets)
-    return weights, targets - design @ weights
-
-
-def _explained_fraction(
-    z: np.ndarray, residual: np.ndarray, residual_ss: float
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Fraction of the residual sum of squares each candidate would remove.
-
-    ``z`` holds one candidate's outputs per row (n_candidates, n_samples); ``residual``
-    (n_samples, n_outputs) must be centred. Returns the scores and the pieces their
-    gradient needs: the centred ``z``, ``z_c @ residual`` and ``|z_c|^2`` per row.
-    """
-    z_c = z - z.mean(axis=1, keepdims=True)
-    p = z_c @ residual
-    # A small floor keeps constant (saturated) candidates from dividing by zero.
-    q = np.einsum("ij,ij->i", z_c, z_c) + 1e-9 * z.shape[1]
-    p2 = np.einsum("ij,ij->i", p, p)
-    return p2 / (q * residual_ss), z_c, p, q
 
 
 @dataclass(eq=False)
@@ -307,15 +212,15 @@ class CascadeNetwork:
         self._y_was_1d = y_was_1d
 
         self.n_features_in_, self.n_outputs_ = X.shape[1], Y.shape[1]
-        self.x_mean_, self.x_scale_ = _standardisation(X)
-        self.y_mean_, self.y_scale_ = _standardisation(Y)
+        self.x_mean_, self.x_scale_ = standardisation(X)
+        self.y_mean_, self.y_scale_ = standardisation(Y)
         xs = (X - self.x_mean_) / self.x_scale_
         ys = (Y - self.y_mean_) / self.y_scale_
 
         features = xs
         self.units_: list[CascadeUnit] = []
-        weights, residual = _solve_outputs(features, ys, self.ridge)
-        self.history_ = [_rms(residual)]
+        weights, residual = solve_outputs(features, ys, self.ridge)
+        self.history_ = [rms(residual)]
         for _ in progress(range(self.n_hidden), desc="cascade network", unit="unit"):
             if self.trainer == "adam":
                 unit, h = self._best_candidate(features, residual, rng)
@@ -323,8 +228,8 @@ class CascadeNetwork:
                 unit, h = self._best_candidate_ndekf(features, ys, weights, rng)
             self.units_.append(unit)
             features = np.hstack([features, h[:, None]])
-            weights, residual = _solve_outputs(features, ys, self.ridge)
-            self.history_.append(_rms(residual))
+            weights, residual = solve_outputs(features, ys, self.ridge)
+            self.history_.append(rms(residual))
 
         self.output_weights_, self.output_bias_ = weights[:-1], weights[-1]
         self.activations_ = tuple(unit.activation for unit in self.units_)
@@ -358,7 +263,7 @@ class CascadeNetwork:
             a = w.astype(np.float32) @ design32_t
             for act, rows in groups:
                 z[rows], dz_da[rows] = act.pair(a[rows])
-            score, z_c, p, q = _explained_fraction(z, residual32, residual_ss)
+            score, z_c, p, q = explained_fraction(z, residual32, residual_ss)
             # d score / d z for score = |z_c @ E|^2 / (|z_c|^2 |E|^2); it is already
             # centred, so no projection for the mean subtraction is needed.
             grad_z = (p / q[:, None]) @ residual32_t - z_c * (score * residual_ss / q)[:, None]
@@ -373,7 +278,7 @@ class CascadeNetwork:
         z = np.empty((n_total, n))
         for act, rows in groups:
             z[rows] = act.f(a[rows])
-        score = _explained_fraction(z, residual, residual_ss)[0]
+        score = explained_fraction(z, residual, residual_ss)[0]
         best = int(np.argmax(score))
         unit = CascadeUnit(
             activation=self.activations[best // k],
@@ -385,7 +290,7 @@ class CascadeNetwork:
 
     def _initial_candidates(
         self, d: int, rng: np.random.Generator
-    ) -> tuple[np.ndarray, list[tuple[_Activation, slice]]]:
+    ) -> tuple[np.ndarray, list[tuple[Activation, slice]]]:
         """Initial weights of the candidate pool (one candidate per row, ``d + 1``
         columns: features, bias) and each activation's block of rows."""
         k = self.n_candidates
@@ -415,7 +320,7 @@ class CascadeNetwork:
         w = self._initial_candidates(d, rng)[0]
         n_total = len(w)
         names = np.repeat(np.array(self.activations), self.n_candidates)
-        z = _candidate_outputs(w, design, names)
+        z = candidate_outputs(w, design, names)
 
         # The filter works in units of the current residual: each output is divided
         # by its residual RMS, so the error it sees has unit size however much the
@@ -451,8 +356,8 @@ class CascadeNetwork:
             ndekf_train(design, targets, stream[start: start + count], codes, w, w_out,
                         P_hidden, P_out, float(self.ekf_r), float(self.ekf_q))
             start += count
-            z = _candidate_outputs(w, design, names)
-            sse = _ridge_sse_with_column(design, ys, z, self.ridge, design_gram, design_rhs)
+            z = candidate_outputs(w, design, names)
+            sse = ridge_sse_with_column(design, ys, z, self.ridge, design_gram, design_rhs)
             sse[~np.isfinite(sse)] = np.inf
             if r + 1 < len(counts) and len(w) > 1:
                 # A stable sort keeps ties in pool order, so runs are reproducible.
@@ -574,55 +479,6 @@ class NetworkCommittee:
         return np.mean([net.predict_one(x) for net in self.networks], axis=0)
 
 
-def _candidate_outputs(w: np.ndarray, design: np.ndarray, names: np.ndarray) -> np.ndarray:
-    """Outputs (n_candidates, n_samples) of candidates ``w`` (activation ``names[c]``)
-    on rows ``design``; a diverged candidate's outputs are non-finite, not an error."""
-    a = w @ design.T
-    z = np.empty_like(a)
-    for name in dict.fromkeys(names.tolist()):
-        rows = names == name
-        with np.errstate(over="ignore", invalid="ignore"):
-            z[rows] = ACTIVATIONS[name].f(a[rows])
-    return z
-
-
-def _ridge_sse_with_column(
-    design: np.ndarray, targets: np.ndarray, z: np.ndarray, ridge: float,
-    design_gram: np.ndarray, design_rhs: np.ndarray,
-) -> np.ndarray:
-    """Residual sum of squares of the ridge fit (as in ``_solve_outputs``) of
-    ``targets`` on ``[design, z_c]``, for each candidate's column ``z_c`` (a row of z).
-
-    ``design`` ends with the unpenalised ones column; ``design_gram`` and
-    ``design_rhs`` are ``design.T @ design`` and ``design.T @ targets``, shared by
-    every candidate, so each costs one border row and one small solve.
-    """
-    n, p = design.shape
-    n_c = len(z)
-    gram = np.empty((n_c, p + 1, p + 1))
-    gram[:, :p, :p] = design_gram
-    cross = z @ design  # (n_c, p)
-    gram[:, p, :p] = cross
-    gram[:, :p, p] = cross
-    gram[:, p, p] = np.einsum("ij,ij->i", z, z)
-    rhs = np.empty((n_c, p + 1, targets.shape[1]))
-    rhs[:, :p] = design_rhs
-    rhs[:, p] = z @ targets
-    # A constant candidate duplicates the ones column; a floor on the penalty keeps
-    # the solve defined even without a ridge.
-    penalty = np.full(p + 1, max(ridge, 1e-10) * n)
-    penalty[p - 1] = 0.0
-    penalised = gram.copy()
-    penalised[:, np.arange(p + 1), np.arange(p + 1)] += penalty
-    finite = np.isfinite(z).all(axis=1)
-    sse = np.full(n_c, np.inf)
-    coef = np.linalg.solve(penalised[finite], rhs[finite])
-    fitted_ss = np.einsum("cik,cij,cjk->c", coef, gram[finite], coef)
-    sse[finite] = np.sum(targets**2) - 2 * np.einsum("cik,cik->c", coef, rhs[finite]) \
-        + fitted_ss
-    return sse
-
-
 def _dot_in_order(weights, values) -> float:
     """``sum(w * v)`` added one term after another from 0.0, on Python floats.
 
@@ -643,15 +499,3 @@ def _is_count(value) -> bool:
 def _is_real(value) -> bool:
     return (not isinstance(value, bool) and isinstance(value, int | float | np.number)
             and math.isfinite(value))
-
-
-def _standardisation(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Column means and scales; constant columns get scale 1 so they stay finite."""
-    mean = values.mean(axis=0)
-    scale = values.std(axis=0)
-    scale[scale < 1e-12 * np.maximum(1.0, np.abs(mean))] = 1.0
-    return mean, scale
-
-
-def _rms(residual: np.ndarray) -> float:
-    return float(np.sqrt(np.mean(residual**2)))

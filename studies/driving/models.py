@@ -38,8 +38,8 @@ log = logging.getLogger(__name__)
 SOUND_SPEED_RATIO = 0.8
 SOUND_DEPARTURES = 2
 #: The code that makes a trained and tested model, hashed into its cache key.
-MODEL_CODE = (*DRIVE_CODE, "hmmskill.cascade", "hmmskill._ndekf", "studies.driving.models",
-              "studies.driving.drives", "numba")
+MODEL_CODE = (*DRIVE_CODE, "hmmskill.cascade", "hmmskill.activations", "hmmskill._ridge",
+              "hmmskill._ndekf", "studies.driving.models", "studies.driving.drives", "numba")
 
 
 @dataclass
