@@ -57,7 +57,8 @@ class SymbolHMM(Estimator):
     steps; with ``fit_encoder=False`` the encoder is already fitted, so that several
     HMMs share one codebook. An HMM whose ``n_symbols`` is None gets the encoder's
     alphabet (``n_symbols_``), not the largest symbol the training data happen to hold.
-    ``encoder_`` and ``hmm_`` are the fitted steps.
+    ``encoder_`` and ``hmm_`` are the fitted steps, ``symbols_`` the training
+    trajectories' symbols (set before the HMM's fit, so a ``callback`` can score them).
     """
 
     def __init__(self, encoder=None, hmm=None, subsequence: int = WHOLE,
@@ -83,7 +84,9 @@ class SymbolHMM(Estimator):
         self.encoder_ = self.encoder
         if self.hmm.n_symbols is None:
             self.hmm.set_params(n_symbols=self.encoder.n_symbols_)
-        self.hmm_ = self.hmm.fit(self.pieces(X), **fit_params)
+        self.symbols_ = self.encoder.transform(X)
+        pieces = cut(self.symbols_, self.subsequence, self.min_length)
+        self.hmm_ = self.hmm.fit(pieces, **fit_params)
         return self
 
     def transform(self, X) -> list[np.ndarray]:

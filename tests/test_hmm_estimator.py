@@ -259,8 +259,8 @@ def test_a_pipeline_of_encoder_and_hmm_fits_and_scores_as_the_two_steps_do():
 def doc_block(document: str, marker: str) -> str:
     """The Python block of ``document`` (README.md, docs/library.md) holding ``marker``."""
     text = (Path(__file__).resolve().parents[1] / document).read_text()
-    blocks = text.split("```python\n")[1:]
-    found = [b.split("```")[0] for b in blocks if marker in b]
+    blocks = [b.split("```")[0] for b in text.split("```python\n")[1:]]
+    found = [b for b in blocks if marker in b]
     assert len(found) == 1, f"one {document} block with {marker!r}, found {len(found)}"
     return found[0]
 

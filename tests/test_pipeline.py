@@ -99,3 +99,18 @@ def test_symbol_hmm_errors_name_what_is_missing():
     with pytest.raises(ValueError, match="WHOLE"):
         SymbolHMM(SymbolEncoder(n_levels=4), DiscreteHMM(), subsequence=-5).fit(
             trajectories(0))
+
+
+def test_the_library_docs_symbol_hmm_example_runs():
+    """docs/library.md's SymbolHMM block as written: operations of one style ranked, each
+    scored whole, the ranking a permutation."""
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "library.md").read_text()
+    blocks = [b.split("```")[0] for b in text.split("```python\n")[1:]]
+    (block,) = [b for b in blocks if "SymbolHMM(" in b]
+    namespace = {"operations": trajectories(3, n=8)}
+    exec(block, namespace)
+    assert sorted(namespace["ranking"]) == list(range(8))
+    assert namespace["model"].hmm_.n_symbols == 32
+    assert len(namespace["model"].symbols_) == 8

@@ -25,6 +25,7 @@ from hmmskill.io.figures import ranking_plot
 from hmmskill.io.recording import bar_view, series_view
 from hmmskill.io.trajectories import Trajectory, TrajectoryError
 from hmmskill.metrics import roc_auc
+from hmmskill.pipeline import SymbolHMM
 
 from .._app.config import (
     EncoderConfig,
@@ -160,18 +161,19 @@ def run(study: RankStudy, ctx: RunContext) -> None:
         study.data.labels, operations, study.data.good)
     names = [t.name for t in operations]
 
-    encoder = study.encoder.build(random_state=ctx.seed_for("encoder"))
-    symbols = encoder.fit_transform([t.data for t in operations])
+    # each operation one sequence (WHOLE), the HMM's alphabet the encoder's
+    model = SymbolHMM(study.encoder.build(random_state=ctx.seed_for("encoder")),
+                      study.hmm.build(None, ctx.seed_for("hmm")))
+    curve = []  # every operation's score after each iteration: Figure 7
+    study.hmm.fit(model, [t.data for t in operations],
+                  callback=lambda k, hmm: curve.append(hmm.score_many(model.symbols_)))
+    encoder, hmm, symbols = model.encoder_, model.hmm_, model.symbols_
     lengths = np.array([len(s) for s in symbols])
-    hmm = study.hmm.build(encoder.n_symbols_, ctx.seed_for("hmm"))
     budget = budget_note(hmm, int(lengths.sum()), "HMM of the operations",
                          study.symbols_per_parameter)
     if study.hmm.floor == 0:
         budget = "; ".join(filter(None, [budget, FLOOR_ZERO]))
-    curve = []
-    study.hmm.fit(hmm, symbols, callback=lambda k, model: curve.append(
-        model.score_many(symbols)))
-    curve = np.array(curve)  # (iterations, operations): Figure 7
+    curve = np.array(curve)  # (iterations, operations)
     total, per_symbol = curve[-1], curve[-1] / lengths
     key = total if study.rank_by == "total" else per_symbol
     order = np.argsort(-key, kind="stable")
