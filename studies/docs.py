@@ -1,6 +1,7 @@
 """``python -m studies.docs``: the results pages and the README's findings table, written
-from the committed summary of the paper-scale reproduction, so that every number in the
-docs has a run behind it (``tests/test_docs.py`` checks the committed pages are what
+from the committed summary of the paper-scale reproduction, and the README's measured
+times from the committed timing files, so that every number in the docs has a run
+behind it (``tests/test_docs.py`` checks the committed pages are what
 this renders).
 
 The summary is a sweep's own ``summary.csv`` (``docs/results/reproduction_seeds0-4.csv``)
@@ -21,6 +22,9 @@ ROOT = Path(__file__).resolve().parents[1]
 SUMMARY = ROOT / "docs" / "results" / "reproduction_seeds0-4.csv"
 README = ROOT / "README.md"
 BEGIN, END = "<!-- findings: begin -->", "<!-- findings: end -->"
+TIMES_BEGIN, TIMES_END = "<!-- times: begin -->", "<!-- times: end -->"
+REPRODUCTION_TIMES = ROOT / "docs" / "results" / "reproduction_times.csv"
+SUITE_TIMES = ROOT / "docs" / "results" / "test_suite_times.csv"
 
 #: the README's findings at a glance: (paper, claim, study, quantity)
 HEADLINES = [
@@ -113,6 +117,29 @@ def findings_table(summary: pd.DataFrame, meta: dict) -> list[str]:
             *_table(["paper", "claim", "paper's value", "ours"], rows)]
 
 
+def minutes(seconds: float) -> str:
+    return f"{int(seconds // 60)} min {round(seconds % 60)} s"
+
+
+def times_text() -> list[str]:
+    """The last measured reproduction and the last fresh-clone CI suite, as recorded."""
+    runs = pd.read_csv(REPRODUCTION_TIMES, keep_default_na=False)
+    whole = runs[runs["study"] == "all"].iloc[-1]
+    suites = pd.read_csv(SUITE_TIMES, keep_default_na=False)
+    ci = suites[suites["command"] == ".ci/run"].iloc[-1]
+    return [f"Measured on 2 cores: the reproduction, {minutes(float(whole['job_seconds']))} "
+            f"at {whole['commit']} ({whole['note']}); the test suite, {ci['passed']} tests "
+            f"in {minutes(float(ci['pytest_seconds']))} at {ci['commit']} through "
+            f"`.ci/run` ({ci['note']}). Every run: `docs/results/reproduction_times.csv`, "
+            "`docs/results/test_suite_times.csv`."]
+
+
+def _between(text: str, begin: str, end: str, lines: list[str]) -> str:
+    head, rest = text.split(begin, 1)
+    _, tail = rest.split(end, 1)
+    return head + begin + "\n" + "\n".join(lines) + "\n" + end + tail
+
+
 def _table2(rows: pd.DataFrame) -> list[str]:
     cells = rows.set_index("quantity")
     body = [[f"`{seq}`", *[f"{ours(cells.loc[f'sigma/{seq}/{hmm}'])} (paper "
@@ -152,11 +179,8 @@ def render() -> dict[Path, str]:
     summary, meta = load()
     out = {ROOT / "docs" / "results" / name: page(title, studies, summary, meta)
            for name, (title, studies) in PAGES.items()}
-    readme = README.read_text()
-    head, rest = readme.split(BEGIN, 1)
-    _, tail = rest.split(END, 1)
-    out[README] = head + BEGIN + "\n" + "\n".join(findings_table(summary, meta)) + \
-        "\n" + END + tail
+    readme = _between(README.read_text(), BEGIN, END, findings_table(summary, meta))
+    out[README] = _between(readme, TIMES_BEGIN, TIMES_END, times_text())
     return out
 
 

@@ -57,3 +57,12 @@ def test_every_document_the_readme_names_exists():
     readme = (ROOT / "README.md").read_text()
     named = set(re.findall(r"`(docs/[\w./-]+)`", readme))
     assert named and all((ROOT / path).exists() for path in named)
+
+
+def test_the_readmes_times_are_the_last_recorded_runs():
+    suites = pd.read_csv(docs.SUITE_TIMES, keep_default_na=False)
+    last = suites[suites["command"] == ".ci/run"].iloc[-1]
+    (line,) = docs.times_text()
+    assert f"{last['passed']} tests in {docs.minutes(float(last['pytest_seconds']))}" in line
+    assert f"at {last['commit']} through" in line
+    assert docs.minutes(243.12) == "4 min 3 s" and docs.minutes(568) == "9 min 28 s"
