@@ -222,7 +222,7 @@ def test_validate_readme_command_sigma_near_one_for_the_same_hmm(styles):
     ((0.3, 0.2, 0.4), (0.2, 0.1, 0.3), {}, "no held-out level to compare with"),
 ])
 def test_each_verdict_follows_the_stated_rule(sigma, symmetric, floor, expected):
-    from studies.own_data.validate import verdict
+    from studies.own_data.verdict import verdict
 
     assert verdict(sigma, symmetric, floor).startswith(expected)
 

@@ -55,6 +55,7 @@ from .data import (
     record_trajectory,
     write_table,
 )
+from .verdict import VERDICT_RULE, judge
 
 log = logging.getLogger(__name__)
 #: set names that results.csv uses for rows of its own
@@ -178,7 +179,7 @@ def run(study: ValidateStudy, ctx: RunContext) -> None:
                                      (files[SOURCE], files[name]), name,
                                      f"boot/symmetric/{content[name]}")
     floor = _heldout(study, ctx, encoder.n_symbols_, pieces[SOURCE]) if study.heldout else {}
-    verdicts = {name: _judge(sigmas[name], symmetric.get(name), floor)
+    verdicts = {name: judge(sigmas[name], symmetric.get(name), floor)
                 for name in study.data.compare}
     for name, (_, sentence) in verdicts.items():
         ctx.results.add(f"verdict/{name}", sentence, note=VERDICT_RULE)
@@ -283,48 +284,6 @@ def _heldout(study, ctx, n_symbols, source_pieces) -> dict[str, tuple]:
                                     (train_files, test_files), "source_heldout",
                                     "boot/symmetric/heldout")
     return floor
-
-
-#: How ``verdict`` reads a compared set, as the README states it.
-VERDICT_RULE = ("a form reaches the source when its interval's top is at or above the "
-                "bottom of the source's held-out interval; where the two forms disagree, "
-                "trust the symmetric one")
-
-
-def verdict(sigma: tuple, symmetric: tuple | None, floor: dict[str, tuple]) -> str:
-    """One plain sentence on a compared set: ``sigma`` and ``symmetric`` are (value,
-    low, high) of the two forms (``symmetric`` None where the set had too few symbols
-    for an HMM of its own), ``floor`` the source's held-out ones (``_heldout``)."""
-    return _judge(sigma, symmetric, floor)[1]
-
-
-def _judge(sigma, symmetric, floor) -> tuple[str, str]:
-    """(the figure's short label, the sentence) of ``verdict``."""
-    if "sigma" not in floor:
-        both = "" if symmetric is None else f", symmetric {symmetric[0]:.3f}"
-        return "no noise floor", (
-            f"no held-out level to compare with (it needs 2 or more source "
-            f"trajectories and study.heldout): one-sided sigma {sigma[0]:.3f}{both}; "
-            "read them against 1 with care")
-    one = sigma[2] >= floor["sigma"][1]
-    if symmetric is None:
-        return "one-sided only", (
-            f"one-sided form only (too few symbols for an HMM of its own): it "
-            f"{'reaches' if one else 'falls below'} the source's held-out level, but "
-            "alone it can call a different style similar")
-    both = symmetric[2] >= floor["symmetric"][1]
-    if one and both:
-        return "similar", ("indistinguishable from the source: both forms reach its "
-                           "held-out level")
-    if not one and not both:
-        return "differs", "differs from the source: both forms fall below its held-out level"
-    if one:
-        return "trust symmetric:\ndiffers", (
-            "the one-sided form says similar but the symmetric form disagrees: trust the "
-            "symmetric (differs from the source)")
-    return "trust symmetric:\nsimilar", (
-        "the symmetric form says similar but the one-sided form disagrees: trust the "
-        "symmetric (indistinguishable from the source)")
 
 
 def _sigma_bars(sigmas: dict[str, tuple], symmetric: dict[str, tuple],
