@@ -13,7 +13,7 @@ from hmmskill.worlds.driving import (
 )
 
 from .._app.run import RunContext
-from .._app.symbols import train_hmm
+from .._app.symbols import encode, train_hmm
 from .settings import DRIVERS, DrivingSettings
 
 log = logging.getLogger(__name__)
@@ -26,9 +26,10 @@ def command_symbols(settings: DrivingSettings, drives: dict[str, DriveLog],
     One codebook from both subjects' source drives (paper 000, section 4.1: so that the
     results are "not the consequence of biased preprocessing").
     """
-    encoder = settings.encoder.build(random_state=ctx.seed_for("encoder"))
-    encoder.fit([drives[name].commands for name in DRIVERS])
-    symbols = {name: encoder.encode(d.commands) for name, d in drives.items()}
+    encoder, per_drive = encode(settings.encoder, {name: [d.commands] for name, d in
+                                                   drives.items()}, DRIVERS,
+                                ctx.seed_for("encoder"))
+    symbols = {name: s for name, (s,) in per_drive.items()}
     pieces = {name: cut([sym], settings.subsequence) for name, sym in symbols.items()}
     return encoder, symbols, pieces
 
