@@ -6,8 +6,9 @@ left-right HMM runs through its states once, so a long recording is trained as m
 short sequences) or kept whole (paper 001: one operation, one sequence), and a
 ``DiscreteHMM`` is trained on the pieces. ``SymbolHMM`` is that chain, as
 scikit-learn's ``Pipeline`` is for its steps: it fits the encoder and the HMM it is
-given, in place. ``cut`` and ``origins`` are the middle step alone, for code that
-encodes once and trains several HMMs.
+given, in place, or (``fit_symbols``) the HMM alone on one shared encoder's symbols.
+``cut`` and ``origins`` are the middle step alone: the pieces of the sequences an HMM
+is compared on, and the recording each piece came from.
 """
 
 from __future__ import annotations
@@ -54,11 +55,14 @@ class SymbolHMM(Estimator):
 
     ``fit`` fits the encoder (on ``codebook`` trajectories if given, else on the
     training trajectories) and then the HMM, both in place, as ``Pipeline`` fits its
-    steps; with ``fit_encoder=False`` the encoder is already fitted, so that several
-    HMMs share one codebook. An HMM whose ``n_symbols`` is None gets the encoder's
-    alphabet (``n_symbols_``), not the largest symbol the training data happen to hold.
+    steps. With ``fit_encoder=False`` the encoder is already fitted, so that several
+    HMMs share one codebook (paper 000 compares every process in the source's symbols);
+    ``fit_symbols`` then trains on symbols that encoder already made, without encoding
+    them again. An HMM whose ``n_symbols`` is None gets the encoder's alphabet
+    (``n_symbols_``), not the largest symbol the training data happen to hold.
     ``encoder_`` and ``hmm_`` are the fitted steps, ``symbols_`` the training
-    trajectories' symbols (set before the HMM's fit, so a ``callback`` can score them).
+    trajectories' symbols and ``pieces_`` the HMM's training sequences (both set before
+    the HMM's fit, so that a ``callback`` can score them).
     """
 
     def __init__(self, encoder=None, hmm=None, subsequence: int = WHOLE,
@@ -72,34 +76,59 @@ class SymbolHMM(Estimator):
     def fit(self, X, y=None, codebook=None, **fit_params) -> SymbolHMM:
         """Fit on trajectories ``X`` (a list of (t, d) arrays); ``fit_params`` go to the
         HMM's ``fit`` (``n_iter``, ``floor``, ``callback``, ...)."""
-        if self.encoder is None or self.hmm is None:
-            raise ValueError("SymbolHMM needs an encoder and an hmm, got "
-                             f"encoder={self.encoder!r}, hmm={self.hmm!r}")
-        _check_length(self.subsequence)
-        if self.fit_encoder:
-            self.encoder.fit(X if codebook is None else codebook)
-        elif codebook is not None:
-            raise ValueError("codebook given with fit_encoder=False: the encoder is "
-                             "already fitted")
+        self._check_steps()
+        if not self.fit_encoder:
+            if codebook is not None:
+                raise ValueError("codebook given with fit_encoder=False: the encoder is "
+                                 "already fitted")
+            symbols = self.encoder.transform(X)
+        elif codebook is None:
+            symbols = self.encoder.fit_transform(X)
+        else:
+            symbols = self.encoder.fit(codebook).transform(X)
         self.encoder_ = self.encoder
-        if self.hmm.n_symbols is None:
-            self.hmm.set_params(n_symbols=self.encoder.n_symbols_)
-        self.symbols_ = self.encoder.transform(X)
-        pieces = cut(self.symbols_, self.subsequence, self.min_length)
-        self.hmm_ = self.hmm.fit(pieces, **fit_params)
-        return self
+        return self._fit_hmm(symbols, fit_params)
+
+    def fit_symbols(self, symbols, **fit_params) -> SymbolHMM:
+        """Fit the HMM alone on ``symbols``, sequences the fitted encoder made (its
+        ``transform``); ``fit_params`` as in ``fit``."""
+        self._check_steps()
+        if (self.fit_encoder and getattr(self, "encoder_", None) is None
+                or getattr(self.encoder, "n_symbols_", None) is None):
+            raise not_fitted("fit_symbols trains the HMM alone, on a fitted encoder's "
+                             "symbols: give one with fit_encoder=False, or call fit first")
+        self.encoder_ = self.encoder
+        return self._fit_hmm(list(symbols), fit_params)
 
     def transform(self, X) -> list[np.ndarray]:
         """Each trajectory's symbols."""
         return self._fitted_encoder().transform(X)
 
+    def cut(self, symbols) -> list[np.ndarray]:
+        """Symbol sequences cut as the HMM's training sequences are."""
+        return cut(symbols, self.subsequence, self.min_length)
+
     def pieces(self, X) -> list[np.ndarray]:
         """The HMM's training sequences of trajectories ``X``."""
-        return cut(self._fitted_encoder().transform(X), self.subsequence, self.min_length)
+        return self.cut(self.transform(X))
 
     def score_many(self, X) -> np.ndarray:
         """log P(symbols | HMM) of each trajectory, whole."""
         return self.hmm_.score_many(self.transform(X))
+
+    def _fit_hmm(self, symbols, fit_params) -> SymbolHMM:
+        if self.hmm.n_symbols is None:
+            self.hmm.set_params(n_symbols=self.encoder_.n_symbols_)
+        self.symbols_ = symbols
+        self.pieces_ = self.cut(symbols)
+        self.hmm_ = self.hmm.fit(self.pieces_, **fit_params)
+        return self
+
+    def _check_steps(self) -> None:
+        if self.encoder is None or self.hmm is None:
+            raise ValueError("SymbolHMM needs an encoder and an hmm, got "
+                             f"encoder={self.encoder!r}, hmm={self.hmm!r}")
+        _check_length(self.subsequence)
 
     def _fitted_encoder(self):
         encoder = getattr(self, "encoder_", None)

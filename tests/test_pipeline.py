@@ -91,6 +91,37 @@ def test_a_codebook_set_and_a_shared_encoder():
         SymbolHMM(first.encoder_, DiscreteHMM(3, None), fit_encoder=False).fit(Y, codebook=X)
 
 
+@pytest.mark.parametrize("subsequence, min_length", [(WHOLE, None), (25, None), (25, 1)])
+def test_fit_symbols_is_fit_without_encoding_again(subsequence, min_length):
+    """The HMM alone on a shared encoder's symbols: the same model as ``fit`` on the
+    trajectories, ``pieces_`` the cut of the symbols it was given."""
+    X, Y = trajectories(4), trajectories(5)
+    encoder = SymbolEncoder(n_levels=8, random_state=0).fit(X + Y)
+    symbols = encoder.transform(Y)
+    by_symbols = SymbolHMM(encoder, DiscreteHMM(3, None, random_state=2, n_iter=4),
+                           subsequence, min_length, fit_encoder=False).fit_symbols(symbols)
+    by_fit = SymbolHMM(encoder, DiscreteHMM(3, None, random_state=2, n_iter=4),
+                       subsequence, min_length, fit_encoder=False).fit(Y)
+    np.testing.assert_array_equal(by_symbols.hmm_.transmat_, by_fit.hmm_.transmat_)
+    np.testing.assert_array_equal(by_symbols.hmm_.emissionprob_[0],
+                                  by_fit.hmm_.emissionprob_[0])
+    expected = cut(symbols, subsequence, min_length)
+    assert len(by_symbols.pieces_) == len(expected)
+    assert all((a == b).all() for a, b in zip(by_symbols.pieces_, expected))
+    assert all((a == b).all() for a, b in zip(by_symbols.cut(symbols), expected))
+    assert by_symbols.hmm_.n_symbols == encoder.n_symbols_
+
+
+def test_fit_symbols_refuses_an_encoder_it_cannot_trust_as_fitted():
+    symbols = [np.zeros(30, dtype=int)]
+    with pytest.raises(ValueError, match="fit_symbols trains the HMM alone"):
+        SymbolHMM(SymbolEncoder(n_levels=4), DiscreteHMM(2), fit_encoder=False).fit_symbols(
+            symbols)
+    fitted = SymbolEncoder(n_levels=4, random_state=0).fit(trajectories(0))
+    with pytest.raises(ValueError, match="fit_encoder=False"):  # would it be refitted?
+        SymbolHMM(fitted, DiscreteHMM(2)).fit_symbols(symbols)
+
+
 def test_symbol_hmm_errors_name_what_is_missing():
     with pytest.raises(ValueError, match="needs an encoder and an hmm"):
         SymbolHMM(SymbolEncoder()).fit(trajectories(0))

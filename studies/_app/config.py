@@ -25,6 +25,7 @@ from omegaconf import MISSING
 from hmmskill.encoding import SymbolEncoder
 from hmmskill.hmm import DiscreteHMM
 from hmmskill.io.progress import progress
+from hmmskill.pipeline import SymbolHMM
 from hmmskill.spectra import Normalizer, short_time_spectra
 
 SCALES = ("paper", "smoke")
@@ -152,9 +153,17 @@ class HMMConfig:
         return DiscreteHMM(self.n_states, n_symbols, self.topology, self.max_jump,
                            random_state=random_state, backend=self.backend)
 
-    def fit(self, model: DiscreteHMM, sequences, callback=None, what: str = "",
-            **kwargs) -> DiscreteHMM:
-        """Baum-Welch with these settings, a progress bar per iteration on a terminal."""
+    def fit(self, model, data, callback=None, what: str = "", **kwargs):
+        """Baum-Welch with these settings, a progress bar per iteration on a terminal:
+        a ``DiscreteHMM`` on symbol sequences, or a ``SymbolHMM`` on trajectories."""
+        return self._baum_welch(model.fit, data, callback, what, kwargs)
+
+    def fit_symbols(self, model: SymbolHMM, symbols, callback=None, what: str = "",
+                    **kwargs) -> SymbolHMM:
+        """As ``fit``, a ``SymbolHMM``'s HMM alone on its shared encoder's symbols."""
+        return self._baum_welch(model.fit_symbols, symbols, callback, what, kwargs)
+
+    def _baum_welch(self, fit, data, callback, what, kwargs):
         with progress(desc=f"Baum-Welch{' ' + what if what else ''}", total=self.n_iter,
                       unit="iteration") as bar:
             def step(k, hmm):
@@ -162,8 +171,8 @@ class HMMConfig:
                 if callback is not None:
                     callback(k, hmm)
 
-            return model.fit(sequences, n_iter=self.n_iter, tol=self.tol,
-                             floor=self.floor, callback=step, **kwargs)
+            return fit(data, n_iter=self.n_iter, tol=self.tol, floor=self.floor,
+                       callback=step, **kwargs)
 
 
 def check_model(study, prefix: str = "study") -> None:

@@ -1,13 +1,14 @@
 """Trajectories to symbols, and symbols to a validating HMM, every setting given: the
-steps the toy, driving and sigma studies share (the sensitivity study varies them);
-the cut into subsequences between them is the library's (``hmmskill.pipeline.cut``)."""
+steps the toy, driving, sigma, own-data and SM^2 studies share (the sensitivity study
+varies them). An HMM is a ``hmmskill.pipeline.SymbolHMM`` on an encoder fitted once,
+so that every process is compared in the source's symbols (paper 000, section 4.1)."""
 
 from __future__ import annotations
 
 import numpy as np
 
 from hmmskill.encoding import SymbolEncoder
-from hmmskill.hmm import DiscreteHMM
+from hmmskill.pipeline import WHOLE, SymbolHMM
 
 from .config import EncoderConfig, HMMConfig
 
@@ -20,7 +21,11 @@ def encode(config: EncoderConfig, sets: dict[str, list[np.ndarray]],
     return encoder, {name: encoder.transform(runs) for name, runs in sets.items()}
 
 
-def train_hmm(config: HMMConfig, n_symbols: int, pieces: list[np.ndarray], seed: int,
-              what: str = "") -> DiscreteHMM:
-    """A validating HMM of ``config`` trained on ``pieces`` from the seeded start."""
-    return config.fit(config.build(n_symbols, seed), pieces, what=what)
+def train_hmm(config: HMMConfig, encoder: SymbolEncoder, symbols: list[np.ndarray],
+              seed: int, subsequence: int = WHOLE, min_length: int | None = None,
+              what: str = "", **fit_params) -> SymbolHMM:
+    """An HMM of ``config`` from the seeded start, trained on ``encoder``'s ``symbols``
+    cut into ``subsequence``-long pieces (``pieces_``; ``hmm_`` is the HMM)."""
+    model = SymbolHMM(encoder, config.build(encoder.n_symbols_, seed), subsequence,
+                      min_length, fit_encoder=False)
+    return config.fit_symbols(model, symbols, what=what, **fit_params)

@@ -125,21 +125,23 @@ def run(study: ModelSelectionStudy, ctx: RunContext) -> None:
     for name in DRIVERS:  # the subjects on their validation roads, as the models drove them
         validations[name] = np.array([r.labels for r in validation_references(study, name,
                                                                               ctx)])
-    encoder, _, pieces = command_symbols(study, {**sources, **tests}, ctx)
-    on_roads = {label: cut([encoder.encode(road) for road in commands], study.subsequence)
-                for label, commands in validations.items()}
-    hmms = {name: validating_hmm(study, encoder, pieces[name], name, ctx) for name in DRIVERS}
-    road_hmms = {name: validating_hmm(study, encoder, on_roads[name], f"{name}_validation",
-                                      ctx) for name in DRIVERS}
+    encoder, symbols, pieces = command_symbols(study, {**sources, **tests}, ctx)
+    road_symbols = {label: encoder.transform(list(commands))
+                    for label, commands in validations.items()}
+    on_roads = {label: cut(s, study.subsequence) for label, s in road_symbols.items()}
+    hmms = {name: validating_hmm(study, encoder, [symbols[name]], name, ctx)
+            for name in DRIVERS}
+    road_hmms = {name: validating_hmm(study, encoder, road_symbols[name],
+                                      f"{name}_validation", ctx) for name in DRIVERS}
     for row in rows:
         own, label = row["driver"], row["label"]
         row["sigma_test"] = stochastic_similarity(hmms[own], pieces[own], pieces[label])
         row["symmetric_test"] = symmetric_similarity(
-            hmms[own], validating_hmm(study, encoder, pieces[label], label, ctx),
+            hmms[own], validating_hmm(study, encoder, [symbols[label]], label, ctx),
             pieces[own], pieces[label])
         row["sigma"] = stochastic_similarity(road_hmms[own], on_roads[own], on_roads[label])
         row["symmetric"] = symmetric_similarity(
-            road_hmms[own], validating_hmm(study, encoder, on_roads[label],
+            road_hmms[own], validating_hmm(study, encoder, road_symbols[label],
                                            f"{label}_validation", ctx),
             on_roads[own], on_roads[label])
     table = pd.DataFrame(rows)

@@ -142,7 +142,7 @@ def run(study: DrivingStudy, ctx: RunContext) -> None:
     encoder, symbols, pieces = command_symbols(study, drives, ctx)
     hmms = {}
     for name in SEQUENCES:
-        hmms[name] = hmm = validating_hmm(study, encoder, pieces[name], name, ctx)
+        hmms[name] = hmm = validating_hmm(study, encoder, [symbols[name]], name, ctx)
         ctx.recording.training_curve(f"hmm/training/{name}", hmm.history_)
     log.info("driving: HMMs trained on %s symbols",
              {n: sum(len(p) for p in pieces[n]) for n in DRIVERS})

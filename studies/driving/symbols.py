@@ -34,7 +34,9 @@ def command_symbols(settings: DrivingSettings, drives: dict[str, DriveLog],
     return encoder, symbols, pieces
 
 
-def validating_hmm(settings: DrivingSettings, encoder: SymbolEncoder, pieces,
+def validating_hmm(settings: DrivingSettings, encoder: SymbolEncoder, symbols: list,
                    name: str, ctx: RunContext) -> DiscreteHMM:
-    """The left-right HMM trained on one drive's subsequences (seeded by the drive's name)."""
-    return train_hmm(settings.hmm, encoder.n_symbols_, pieces, ctx.seed_for(f"hmm/{name}"))
+    """The left-right HMM trained on the subsequences of ``symbols`` (one drive's, or a
+    driver's on each validation road), seeded by their name."""
+    return train_hmm(settings.hmm, encoder, symbols, ctx.seed_for(f"hmm/{name}"),
+                     settings.subsequence).hmm_

@@ -26,7 +26,7 @@ import rerun.blueprint as rrb
 from hmmskill.io.figures import similarity_heatmap
 from hmmskill.io.progress import progress
 from hmmskill.io.recording import bar_view, series_view
-from hmmskill.pipeline import cut
+from hmmskill.pipeline import SymbolHMM, origins
 from hmmskill.similarity import (
     bootstrap_similarity,
     bootstrap_symmetric_similarity,
@@ -43,6 +43,7 @@ from .._app.config import (
     require_positive,
 )
 from .._app.run import RunContext
+from .._app.symbols import encode, train_hmm
 from .data import (
     FLOOR_ZERO,
     SOURCE,
@@ -136,24 +137,26 @@ def run(study: ValidateStudy, ctx: RunContext) -> None:
     sets, study.encoder.window = load_sets(
         study.data, {SOURCE: study.data.source, **study.data.compare}, study.encoder.window)
     check_source(study.encoder, sets[SOURCE], "data.source")
-    encoder = study.encoder.build(random_state=ctx.seed_for("encoder"))
-    encoder.fit([t.data for t in sets[SOURCE]])
-    symbols = {name: encoder.transform([t.data for t in trajectories])
-               for name, trajectories in sets.items()}
-    # every window counts: a trajectory's last, shorter piece is kept (min_length 1)
-    pieces = {name: [cut([s], study.subsequence, min_length=1) for s in seqs]
-              for name, seqs in symbols.items()}
-    flat = {name: [p for ps in per_trajectory for p in ps]
-            for name, per_trajectory in pieces.items()}
+    encoder, symbols = encode(study.encoder, {name: [t.data for t in trajectories]
+                                              for name, trajectories in sets.items()},
+                              (SOURCE,), ctx.seed_for("encoder"))
     counts = {name: sum(len(s) for s in seqs) for name, seqs in symbols.items()}
 
-    hmm = study.hmm.build(encoder.n_symbols_, ctx.seed_for("hmm"))
+    def train(seqs, stream: str, what: str) -> SymbolHMM:
+        # every window counts: a trajectory's last, shorter piece is kept (min_length 1)
+        return train_hmm(study.hmm, encoder, seqs, ctx.seed_for(stream), study.subsequence,
+                         min_length=1, what=what)
+
+    source = train(symbols[SOURCE], "hmm", "of the source")
+    hmm = source.hmm_
     notes = {name: budget_note(hmm, counts[name], f"an HMM trained on set {name!r}",
                                study.symbols_per_parameter) for name in sets}
     if study.hmm.floor == 0:
         notes = {name: "; ".join(filter(None, [note, FLOOR_ZERO]))
                  for name, note in notes.items()}
-    study.hmm.fit(hmm, flat[SOURCE], what="of the source")
+    flat = {name: source.cut(seqs) for name, seqs in symbols.items()}
+    files = {name: origins(seqs, study.subsequence, min_length=1)
+             for name, seqs in symbols.items()}
     ctx.recording.training_curve("hmm/training/loglik", hmm.history_)
     ctx.results.add("hmm/free_parameters", hmm.free_parameters(),
                     note=f"{study.hmm.n_states}-state {study.hmm.topology}, alphabet "
@@ -164,8 +167,6 @@ def run(study: ValidateStudy, ctx: RunContext) -> None:
     # renaming a set must not change its numbers.
     content = {name: SOURCE if name == SOURCE else content_digest(flat[name])
                for name in sets}
-    files = {name: np.repeat(np.arange(len(ps)), [len(p) for p in ps])
-             for name, ps in pieces.items()}
     sigmas = _sigmas(study, ctx, hmm, flat, files, notes, counts, sets, content)
     hmms, symmetric = {SOURCE: hmm}, {}
     for name in study.data.compare:
@@ -173,12 +174,11 @@ def run(study: ValidateStudy, ctx: RunContext) -> None:
             log.warning("symmetric sigma of %r not computed: too few symbols for its own "
                         "HMM", name)
             continue
-        own = study.hmm.build(encoder.n_symbols_, ctx.seed_for(f"hmm/{content[name]}"))
-        hmms[name] = study.hmm.fit(own, flat[name], what=f"of {name}")
+        hmms[name] = own = train(symbols[name], f"hmm/{content[name]}", f"of {name}").hmm_
         symmetric[name] = _symmetric(study, ctx, (hmm, own), (flat[SOURCE], flat[name]),
                                      (files[SOURCE], files[name]), name,
                                      f"boot/symmetric/{content[name]}")
-    floor = _heldout(study, ctx, encoder.n_symbols_, pieces[SOURCE]) if study.heldout else {}
+    floor = _heldout(study, ctx, train, symbols[SOURCE]) if study.heldout else {}
     verdicts = {name: judge(sigmas[name], symmetric.get(name), floor)
                 for name in study.data.compare}
     for name, (_, sentence) in verdicts.items():
@@ -189,7 +189,7 @@ def run(study: ValidateStudy, ctx: RunContext) -> None:
                                               "training set"), "sigma_heatmap.png")
     ctx.save_figure(_sigma_bars(sigmas, symmetric, floor, verdicts, study.confidence),
                     "sigma_bars.png")
-    _per_trajectory(study, ctx, hmm, sets, pieces, flat, encoder.effective_hop)
+    _per_trajectory(study, ctx, source, sets, symbols, encoder.effective_hop)
 
 
 def content_digest(sequences: list[np.ndarray]) -> str:
@@ -244,22 +244,28 @@ def _symmetric(study, ctx, hmms, flats, groups, name: str, stream: str) -> tuple
     return value, low, high
 
 
-def _heldout(study, ctx, n_symbols, source_pieces) -> dict[str, tuple]:
+def _heldout(study, ctx, train_on, source_symbols) -> dict[str, tuple]:
     """Both forms of sigma of half the source files against the other half, with their
     intervals: what a comparison exactly as alike as the source's own trajectories
-    scores (the noise floor). Returns {"sigma": (value, low, high), "symmetric": ...},
-    empty if the source has one trajectory."""
-    if len(source_pieces) < 2:
+    scores (the noise floor). ``train_on(symbols, stream, what)`` is the study's HMM
+    training. Returns {"sigma": (value, low, high), "symmetric": ...}, empty if the
+    source has one trajectory."""
+    if len(source_symbols) < 2:
         log.warning("sigma/source_heldout not computed: the source has one trajectory")
         return {}
-    halves = [source_pieces[0::2], source_pieces[1::2]]
-    train, test = ([p for ps in half for p in ps] for half in halves)
-    train_files, test_files = (np.repeat(np.arange(len(half)), [len(ps) for ps in half])
-                               for half in halves)
-    half = study.hmm.build(n_symbols, ctx.seed_for("hmm/heldout"))
-    note = budget_note(half, sum(map(len, train)), "HMM of half the source",
-                       study.symbols_per_parameter)
-    study.hmm.fit(half, train, what="of half the source")
+    # The other half's HMM, for the symmetric form, is trained on half the source as the
+    # one-sided floor's is (a warning, not a skip, where half is short of the budget:
+    # the floor is then, if anything, lower).
+    halves = (source_symbols[0::2], source_symbols[1::2])
+    models = [train_on(symbols, stream, f"of {what}") for symbols, stream, what in zip(
+        halves, ("hmm/heldout", "hmm/heldout_other"),
+        ("half the source", "the other half of the source"))]
+    note, _ = (budget_note(m.hmm_, sum(map(len, m.pieces_)), f"HMM {what}",
+                           study.symbols_per_parameter)
+               for m, what in zip(models, ("of half the source",
+                                           "of the other half of the source")))
+    (half, other), (train, test) = (m.hmm_ for m in models), (m.pieces_ for m in models)
+    train_files, test_files = (origins(h, study.subsequence, min_length=1) for h in halves)
     sigma = stochastic_similarity(half, train, test)
     low, high, _ = bootstrap_similarity(
         half, train, test, n_boot=study.n_boot, confidence=study.confidence,
@@ -274,12 +280,6 @@ def _heldout(study, ctx, n_symbols, source_pieces) -> dict[str, tuple]:
     ctx.results.add("sigma/source_heldout/ci_low", low, note=pct)
     ctx.results.add("sigma/source_heldout/ci_high", high, note=pct)
     floor = {"sigma": (sigma, low, high)}
-    # Trained on half the source, as the one-sided floor's HMM is (a warning, not a
-    # skip, where half is short of the budget: the floor is then, if anything, lower).
-    other = study.hmm.build(n_symbols, ctx.seed_for("hmm/heldout_other"))
-    budget_note(other, sum(map(len, test)), "HMM of the other half of the source",
-                study.symbols_per_parameter)
-    study.hmm.fit(other, test, what="of the other half of the source")
     floor["symmetric"] = _symmetric(study, ctx, (half, other), (train, test),
                                     (train_files, test_files), "source_heldout",
                                     "boot/symmetric/heldout")
@@ -314,13 +314,14 @@ def _sigma_bars(sigmas: dict[str, tuple], symmetric: dict[str, tuple],
     return fig
 
 
-def _per_trajectory(study, ctx, hmm, sets, pieces, flat, hop) -> None:
+def _per_trajectory(study, ctx, source: SymbolHMM, sets, symbols, hop) -> None:
     """Each trajectory's score and sigma (``scores.csv``); recorded with its windows."""
-    source_log = hmm.score_many(flat[SOURCE]).sum() / sum(map(len, flat[SOURCE]))
+    hmm = source.hmm_
+    source_log = hmm.score_many(source.pieces_).sum() / sum(map(len, source.pieces_))
     rows = []
     for name, trajectories in sets.items():
-        for i, (trajectory, parts) in enumerate(zip(trajectories, pieces[name])):
-            scores = np.concatenate([hmm.log_increments(p) for p in parts])
+        for i, (trajectory, seq) in enumerate(zip(trajectories, symbols[name])):
+            scores = np.concatenate([hmm.log_increments(p) for p in source.cut([seq])])
             n = len(scores)
             rows.append({"set": name, "trajectory": trajectory.name,
                          "path": str(trajectory.path), "samples": len(trajectory),

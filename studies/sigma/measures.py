@@ -43,7 +43,6 @@ from hmmskill.measures import (
     paired_rms,
     sample_sequences,
 )
-from hmmskill.pipeline import cut
 from hmmskill.similarity import stochastic_similarity, symmetric_similarity
 from hmmskill.worlds import difference
 from hmmskill.worlds.graded import DRIVER_FAMILIES, TOY_FAMILIES, toy_variant
@@ -150,12 +149,12 @@ class Scorer:
              hmm_seed: str | None = None) -> Side:
         """``hmm_seed`` names the HMM's seed as another study does, to share its HMM."""
         symbols = self.encoder.transform(trajectories)
-        pieces = cut(symbols, self.subsequence)
-        hmm = train_hmm(self.hmm, self.encoder.n_symbols_, pieces,
-                        self.ctx.seed_for(hmm_seed or f"measures/hmm/{purpose}"))
-        samples = sample_sequences(hmm, self.jr_sequences, self.subsequence,
+        model = train_hmm(self.hmm, self.encoder, symbols,
+                          self.ctx.seed_for(hmm_seed or f"measures/hmm/{purpose}"),
+                          self.subsequence)
+        samples = sample_sequences(model.hmm_, self.jr_sequences, self.subsequence,
                                    self.ctx.seed_for(f"measures/samples/{purpose}"))
-        return Side(symbols, pieces, hmm, samples)
+        return Side(symbols, model.pieces_, model.hmm_, samples)
 
     def measures(self, u: Side, v: Side) -> dict[str, float]:
         """Every HMM and histogram measure of ``v`` against the source ``u``."""

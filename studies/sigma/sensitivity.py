@@ -197,8 +197,9 @@ def _evaluate(study, world: World, s: dict, ctx: RunContext) -> list[dict]:
     hmms = {}
     for name in needed:
         purpose = world.hmm_seed(name) + (f"/init{s['init']}" if s["init"] else "")
-        hmms[name] = train_hmm(hmm_cfg, encoder.n_symbols_, train[name],
-                               ctx.seed_for(purpose), what=f"of {name}")
+        # the training share of the pieces, already cut: each kept whole
+        hmms[name] = train_hmm(hmm_cfg, encoder, train[name], ctx.seed_for(purpose),
+                               what=f"of {name}").hmm_
         if s == world.base:
             ctx.recording.series(f"hmm/training/{world.name}/{name}", hmms[name].history_,
                                  timeline="iteration")

@@ -43,7 +43,7 @@ def parameter_budget(study: Sm2Study, operations, n_windows: int, ctx) -> None:
     small = dataclasses.replace(study, encoder=dataclasses.replace(study.encoder,
                                                                     n_levels=chosen))
     encoder, symbols = encode(small, operations, ctx)
-    hmm = train(small, encoder.n_symbols_, symbols, ctx.seed_for("sm2/hmm"))[0]
+    hmm = train(small, encoder, symbols, ctx.seed_for("sm2/hmm"))[0]
     lengths = np.array([len(s) for s in symbols])
     total = hmm.score_many(symbols)
     smooth = np.array([op.quality == "smooth" for op in operations])

@@ -14,6 +14,7 @@ import numpy as np
 from hmmskill.correction import Reference
 from hmmskill.encoding import SymbolEncoder
 from hmmskill.hmm import DiscreteHMM
+from hmmskill.pipeline import SymbolHMM
 
 from .._app.run import InputError
 from .schema import SIGNALS, Sm2Study
@@ -89,11 +90,11 @@ def fit_folds(study: Sm2Study, operations, spectrum: str, n_levels: int, encoder
                              f"{len(folds)} holds no {CALIBRATION} operation to calibrate "
                              f"fold {k + 1}'s thresholds on; raise study.n_operations or the "
                              f"smooth share of study.quality_mix, or lower the folds")
-        encoder = encoder_cfg.build(random_state=encoder_seed)
-        symbols = encoder.fit_transform([signals[i] for i in train])
-        hmm = study.hmm.fit(study.hmm.build(encoder.n_symbols_, hmm_seed), symbols,
-                            what=f"fold {k + 1}/{len(folds)} ({spectrum}, {n_levels})")
-        models.append(FoldModel(test, train, calibration, encoder, hmm))
+        model = study.hmm.fit(SymbolHMM(encoder_cfg.build(random_state=encoder_seed),
+                                        study.hmm.build(None, hmm_seed)),
+                              [signals[i] for i in train],
+                              what=f"fold {k + 1}/{len(folds)} ({spectrum}, {n_levels})")
+        models.append(FoldModel(test, train, calibration, model.encoder_, model.hmm_))
     log.info("%s: %d fold models (%s, %d levels), %d-%d held-out operations each",
              study.name, len(models), spectrum, n_levels, min(map(len, folds)),
              max(map(len, folds)))

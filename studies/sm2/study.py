@@ -77,7 +77,7 @@ def run(study: Sm2Study, ctx: RunContext) -> None:
 
     encoder, symbols = encode(study, operations, ctx)
     lengths = np.array([len(s) for s in symbols])
-    hmm, per_iteration, curve = train(study, encoder.n_symbols_, symbols,
+    hmm, per_iteration, curve = train(study, encoder, symbols,
                                       ctx.seed_for("sm2/hmm"))
     totals = hmm.score_many(symbols)
     scores = {"total": totals, "per_symbol": totals / lengths}

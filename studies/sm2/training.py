@@ -7,6 +7,7 @@ import logging
 import numpy as np
 
 from hmmskill.metrics import iterations_to_converge
+from hmmskill.pipeline import SymbolHMM
 
 from .._app.config import check_codebook
 from .._app.run import InputError, RunContext
@@ -32,16 +33,18 @@ def encode(study: Sm2Study, operations, ctx: RunContext):
     return encoder, symbols
 
 
-def train(study: Sm2Study, n_symbols, symbols, seed: int):
-    """Batch Baum-Welch on all operations; returns the HMM, the score of every operation
-    under the initial model and after each iteration (n_iter + 1, n), and the training
-    log-likelihood after k = 0 .. n_iter updates (the initial model first)."""
-    hmm = study.hmm.build(n_symbols, seed)
-    per_iteration = [hmm.initialize().score_many(symbols)]  # iteration 0: the initial model
+def train(study: Sm2Study, encoder, symbols, seed: int):
+    """Batch Baum-Welch on all operations, each one sequence, in ``encoder``'s symbols;
+    returns the HMM, the score of every operation under the initial model and after
+    each iteration (n_iter + 1, n), and the training log-likelihood after k = 0 ..
+    n_iter updates (the initial model first)."""
+    model = SymbolHMM(encoder, study.hmm.build(encoder.n_symbols_, seed), fit_encoder=False)
+    per_iteration = [model.hmm.initialize().score_many(symbols)]  # iteration 0
     log.info("training a %d-state %s HMM, %d iterations", study.hmm.n_states,
              study.hmm.topology, study.hmm.n_iter)
-    study.hmm.fit(hmm, symbols, init=False,  # starts from the model just scored
-                  callback=lambda k, model: per_iteration.append(model.score_many(symbols)))
+    hmm = study.hmm.fit_symbols(
+        model, symbols, init=False,  # starts from the model just scored
+        callback=lambda k, fitted: per_iteration.append(fitted.score_many(symbols))).hmm_
     per_iteration = np.array(per_iteration)
     curve = per_iteration.sum(axis=1)
     return hmm, per_iteration, curve

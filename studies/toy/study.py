@@ -19,7 +19,7 @@ import rerun.blueprint as rrb
 from hmmskill.io.progress import progress
 from hmmskill.io.recording import bar_view, series_view
 from hmmskill.monitor import subsequence_scores
-from hmmskill.pipeline import cut, origins
+from hmmskill.pipeline import origins
 from hmmskill.similarity import (
     bootstrap_similarity,
     bootstrap_symmetric_similarity,
@@ -148,12 +148,11 @@ def _stochastic_similarity(study: ToyStudy, ctx: RunContext) -> None:
 
     encoder, symbols = encode(study.encoder, {k: as_runs(y) for k, y in outputs.items()},
                               ("system",), ctx.seed_for("encoder"))
-    pieces = {name: cut(seqs, study.subsequence) for name, seqs in symbols.items()}
+    system = train_hmm(study.hmm, encoder, symbols["system"], ctx.seed_for("hmm"),
+                       study.subsequence, what="of the system")
+    hmm, pieces = system.hmm_, {name: system.cut(seqs) for name, seqs in symbols.items()}
     log.info("toy: %d training subsequences of %d symbols", len(pieces["system"]),
              study.subsequence)
-
-    hmm = train_hmm(study.hmm, encoder.n_symbols_, pieces["system"], ctx.seed_for("hmm"),
-                    what="of the system")
     ctx.recording.training_curve("hmm/training/loglik", hmm.history_)
 
     paper_order = {"model1": "near 0 (diverges)", "model2": "close to 1",
@@ -185,8 +184,8 @@ def _stochastic_similarity(study: ToyStudy, ctx: RunContext) -> None:
                          "one-sided Eq. 7 can exceed 1 for it")
     symmetric = {}
     for name in ("system_fresh", *MODELS):
-        own = train_hmm(study.hmm, encoder.n_symbols_, pieces[name], ctx.seed_for("hmm"),
-                        what=f"of {name}")
+        own = train_hmm(study.hmm, encoder, symbols[name], ctx.seed_for("hmm"),
+                        study.subsequence, what=f"of {name}").hmm_
         value = symmetric_similarity(hmm, own, pieces["system"], pieces[name])
         low, high, _ = bootstrap_symmetric_similarity(
             hmm, own, pieces["system"], pieces[name], n_boot=study.n_boot,
@@ -271,10 +270,10 @@ def _coverage_replicate(study: ToyStudy, ctx: RunContext, r: int) -> dict:
             for name, x in runs.items()}
     encoder, symbols = encode(study.encoder, runs, ("system",),
                               ctx.seed_for(f"{prefix}/encoder"))
-    pieces = {name: cut(seqs, study.subsequence) for name, seqs in symbols.items()}
+    system = train_hmm(study.hmm, encoder, symbols["system"], ctx.seed_for(f"{prefix}/hmm"),
+                       study.subsequence)
+    hmm, pieces = system.hmm_, {name: system.cut(seqs) for name, seqs in symbols.items()}
     groups = {name: origins(seqs, study.subsequence) for name, seqs in symbols.items()}
-    hmm = train_hmm(study.hmm, encoder.n_symbols_, pieces["system"],
-                    ctx.seed_for(f"{prefix}/hmm"))
     covered = {}
     for name in ("system_fresh", *MODELS):
         target = 1.0 if name == "system_fresh" else stochastic_similarity(
