@@ -1,8 +1,8 @@
 """``python -m studies.docs``: the results pages and the README's findings table, written
-from the committed summary of the paper-scale reproduction, and the README's measured
-times from the committed timing files, so that every number in the docs has a run
-behind it (``tests/test_docs.py`` checks the committed pages are what
-this renders).
+from the committed summary of the paper-scale reproduction, the README's measured
+times from the committed timing files, and the benchmark page's measured half from the
+committed benchmark run, so that every number in the docs has a run behind it
+(``tests/test_docs.py`` checks the committed pages are what this renders).
 
 The summary is a sweep's own ``summary.csv`` (``docs/results/reproduction_seeds0-4.csv``)
 and the command and commit that made it (``reproduction_seeds0-4.json`` beside it).
@@ -18,6 +18,8 @@ import pandas as pd
 
 from hmmskill.io.atomic import write_text
 
+from .benchmark.page import measured
+
 ROOT = Path(__file__).resolve().parents[1]
 SUMMARY = ROOT / "docs" / "results" / "reproduction_seeds0-4.csv"
 README = ROOT / "README.md"
@@ -25,6 +27,9 @@ BEGIN, END = "<!-- findings: begin -->", "<!-- findings: end -->"
 TIMES_BEGIN, TIMES_END = "<!-- times: begin -->", "<!-- times: end -->"
 REPRODUCTION_TIMES = ROOT / "docs" / "results" / "reproduction_times.csv"
 SUITE_TIMES = ROOT / "docs" / "results" / "test_suite_times.csv"
+BENCHMARK = ROOT / "docs" / "results" / "benchmark.csv"
+BENCHMARK_PAGE = ROOT / "docs" / "benchmark.md"
+MEASURED_BEGIN, MEASURED_END = "<!-- measured: begin -->", "<!-- measured: end -->"
 
 #: the README's findings at a glance: (paper, claim, study, quantity)
 HEADLINES = [
@@ -181,7 +186,15 @@ def render() -> dict[Path, str]:
            for name, (title, studies) in PAGES.items()}
     readme = _between(README.read_text(), BEGIN, END, findings_table(summary, meta))
     out[README] = _between(readme, TIMES_BEGIN, TIMES_END, times_text())
+    out[BENCHMARK_PAGE] = _between(BENCHMARK_PAGE.read_text(), MEASURED_BEGIN, MEASURED_END,
+                                   benchmark_text())
     return out
+
+
+def benchmark_text() -> list[str]:
+    """The benchmark page's measured half, from the committed run and its settings."""
+    frame = pd.read_csv(BENCHMARK, keep_default_na=False, dtype={"reproduced": str})
+    return measured(frame, json.loads(BENCHMARK.with_suffix(".json").read_text()))
 
 
 def main() -> None:

@@ -2,12 +2,14 @@
 ``python -m studies.docs`` renders from the committed summary, the README stays short,
 and no document speaks of the project's issues."""
 
+import json
 import re
 from pathlib import Path
 
 import pandas as pd
 
 from studies import docs
+from studies.benchmark.page import PARTS, measured
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -15,7 +17,7 @@ ROOT = Path(__file__).resolve().parents[1]
 def test_the_committed_pages_are_what_the_summary_renders():
     rendered = docs.render()
     assert set(rendered) == {ROOT / "README.md", ROOT / "docs/results/paper000.md",
-                             ROOT / "docs/results/paper001.md"}
+                             ROOT / "docs/results/paper001.md", ROOT / "docs/benchmark.md"}
     for path, text in rendered.items():
         assert path.read_text() == text, f"{path.name}: run python -m studies.docs"
 
@@ -33,6 +35,26 @@ def test_every_headline_is_a_row_of_the_summary_and_reads_as_it():
     changed = summary.copy()
     changed.loc[changed["quantity"] == "sigma/oliver_model/oliver", "median"] = 0.123
     assert "0.123" in "\n".join(docs.findings_table(changed, meta))
+
+
+def test_the_benchmark_page_reads_its_run():
+    """Every table of the measured half is the committed run's rows: a changed time or
+    ratio in the CSV changes the page, and every part the run ran has its section."""
+    frame = pd.read_csv(docs.BENCHMARK, keep_default_na=False, dtype={"reproduced": str})
+    meta = json.loads(docs.BENCHMARK.with_suffix(".json").read_text())
+    text = "\n".join(measured(frame, meta))
+    assert all(f"### {PARTS[part][0]}" in text for part in meta["config"]["parts"])
+    assert f"at {meta['commit']}" in text
+    rows = dict(zip(frame["quantity"], frame["reproduced"]))
+    assert f"**{float(rows['hmm_long/bakis/score/speedup_numba']):.1f}x**" in text
+    assert f"{float(rows['sim/driving/compiled_speedup']):.1f}x" in text
+    changed = frame.copy()
+    for quantity, value in (("hmm_long/bakis/score/speedup_numba", "123.4"),
+                            ("kernels/bakis/n5/generic_ns", "98765"),
+                            ("sim/sm2/compiled_s", "4321")):
+        changed.loc[changed["quantity"] == quantity, "reproduced"] = value
+    text = "\n".join(measured(changed, meta))
+    assert "**123.4x**" in text and "| 9.88e+04 |" in text and "4321.00 s" in text
 
 
 def test_numbers_read_as_written():
