@@ -1,8 +1,9 @@
-"""``python -m studies.docs``: the results pages and the README's findings table, written
-from the committed summary of the paper-scale reproduction, the README's measured
-times from the committed timing files, and the benchmark page's measured half from the
-committed benchmark run, so that every number in the docs has a run behind it
-(``tests/test_docs.py`` checks the committed pages are what this renders).
+"""``python -m studies.docs``: every page with measured numbers, written from committed
+runs so that every number in the docs has a run behind it: the results pages and the
+README's findings table from the summary of the paper-scale reproduction, the README's
+measured times from the timing files, the benchmark page's measured half from one
+benchmark run, and the trust-sigma page's tables from the sensitivity, measures and
+coverage runs (``tests/test_docs.py`` checks the committed pages are what this renders).
 
 The summary is a sweep's own ``summary.csv`` (``docs/results/reproduction_seeds0-4.csv``)
 and the command and commit that made it (``reproduction_seeds0-4.json`` beside it).
@@ -19,6 +20,7 @@ import pandas as pd
 from hmmskill.io.atomic import write_text
 
 from .benchmark.page import measured
+from .sigma.page import read, sections
 
 ROOT = Path(__file__).resolve().parents[1]
 SUMMARY = ROOT / "docs" / "results" / "reproduction_seeds0-4.csv"
@@ -30,6 +32,9 @@ SUITE_TIMES = ROOT / "docs" / "results" / "test_suite_times.csv"
 BENCHMARK = ROOT / "docs" / "results" / "benchmark.csv"
 BENCHMARK_PAGE = ROOT / "docs" / "benchmark.md"
 MEASURED_BEGIN, MEASURED_END = "<!-- measured: begin -->", "<!-- measured: end -->"
+TRUST_PAGE = ROOT / "docs" / "trust_sigma.md"
+TRUST_RUNS = ROOT / "docs" / "results" / "trust_sigma_seeds0-2"
+COVERAGE = ROOT / "docs" / "results" / "toy_coverage_seed0.csv"
 
 #: the README's findings at a glance: (paper, claim, study, quantity)
 HEADLINES = [
@@ -188,7 +193,17 @@ def render() -> dict[Path, str]:
     out[README] = _between(readme, TIMES_BEGIN, TIMES_END, times_text())
     out[BENCHMARK_PAGE] = _between(BENCHMARK_PAGE.read_text(), MEASURED_BEGIN, MEASURED_END,
                                    benchmark_text())
+    trust = TRUST_PAGE.read_text()
+    for name, lines in trust_sections().items():
+        trust = _between(trust, f"<!-- {name}: begin -->", f"<!-- {name}: end -->", lines)
+    out[TRUST_PAGE] = trust
     return out
+
+
+def trust_sections() -> dict[str, list[str]]:
+    """The trust-sigma page's measured sections, from the committed runs."""
+    meta = json.loads((TRUST_RUNS / "sweep.json").read_text())
+    return sections(read(COVERAGE), TRUST_RUNS, meta)
 
 
 def benchmark_text() -> list[str]:

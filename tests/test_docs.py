@@ -10,6 +10,7 @@ import pandas as pd
 
 from studies import docs
 from studies.benchmark.page import PARTS, measured
+from studies.sigma import page
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -17,7 +18,8 @@ ROOT = Path(__file__).resolve().parents[1]
 def test_the_committed_pages_are_what_the_summary_renders():
     rendered = docs.render()
     assert set(rendered) == {ROOT / "README.md", ROOT / "docs/results/paper000.md",
-                             ROOT / "docs/results/paper001.md", ROOT / "docs/benchmark.md"}
+                             ROOT / "docs/results/paper001.md", ROOT / "docs/benchmark.md",
+                             ROOT / "docs/trust_sigma.md"}
     for path, text in rendered.items():
         assert path.read_text() == text, f"{path.name}: run python -m studies.docs"
 
@@ -55,6 +57,37 @@ def test_the_benchmark_page_reads_its_run():
         changed.loc[changed["quantity"] == quantity, "reproduced"] = value
     text = "\n".join(measured(changed, meta))
     assert "**123.4x**" in text and "| 9.88e+04 |" in text and "4321.00 s" in text
+
+
+def test_the_trust_sigma_tables_read_their_runs():
+    """The coverage, findings and validity tables follow the committed rows: a changed
+    share, a finding that fails at one more setting, or a Spearman turned negative in
+    every seed changes what the page says."""
+    coverage = page.read(docs.COVERAGE)
+    seeds = {"sensitivity": page.runs(docs.TRUST_RUNS, "sensitivity"),
+             "measures": page.runs(docs.TRUST_RUNS, "measures")}
+    assert list(seeds["sensitivity"]) == list(seeds["measures"]) == [0, 1, 2]
+    held = coverage.loc["coverage/model2/block/held_out", "reproduced"]
+    assert "| model 2 | " in "\n".join(page.coverage(coverage))
+    assert f"/ {float(held):.2f} |" in "\n".join(page.coverage(coverage))
+
+    changed = coverage.copy()
+    changed.loc["coverage/model2/block/held_out", "reproduced"] = "0.5"
+    assert "0.50 |" in "\n".join(page.coverage(changed))
+
+    row = "finding/n_states/styles_far_apart"
+    before = [line for line in page.findings(seeds["sensitivity"]) if "far apart" in line][0]
+    assert before.endswith("**3 of 3** |")
+    failing = {s: f.copy() for s, f in seeds["sensitivity"].items()}
+    failing[1].loc[row, "note"] = "the settings of n_states at which it holds: 2 of 3"
+    after = [line for line in page.findings(failing) if "far apart" in line][0]
+    assert "3 / 2 / 3 of 3" in after and after.endswith("**2 of 3** |")
+
+    flipped = {s: f.copy() for s, f in seeds["measures"].items()}
+    for frame in flipped.values():
+        frame.loc["spearman/rms/stan/preview", "reproduced"] = "-0.6"
+    line = [r for r in page.validity(flipped) if r.startswith("| Stan, preview")][0]
+    assert line.split(" | ")[-1] == "**-0.6 / -0.6 / -0.6 (3)** |"
 
 
 def test_numbers_read_as_written():
