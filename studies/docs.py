@@ -2,8 +2,8 @@
 runs so that every number in the docs has a run behind it: the results pages and the
 README's findings table from the summary of the paper-scale reproduction, the README's
 measured times from the timing files, the benchmark page's measured half from one
-benchmark run, and the trust-sigma page's tables from the sensitivity, measures and
-coverage runs (``tests/test_docs.py`` checks the committed pages are what this renders).
+benchmark run, the trust-sigma page's tables from the sensitivity, measures and
+coverage runs, and the own-data page's example from its runs (``tests/test_docs.py`` checks the committed pages are what this renders).
 
 The summary is a sweep's own ``summary.csv`` (``docs/results/reproduction_seeds0-4.csv``)
 and the command and commit that made it (``reproduction_seeds0-4.json`` beside it).
@@ -20,6 +20,7 @@ import pandas as pd
 from hmmskill.io.atomic import write_text
 
 from .benchmark.page import measured
+from .own_data.page import example
 from .sigma.page import read, sections
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -35,6 +36,8 @@ MEASURED_BEGIN, MEASURED_END = "<!-- measured: begin -->", "<!-- measured: end -
 TRUST_PAGE = ROOT / "docs" / "trust_sigma.md"
 TRUST_RUNS = ROOT / "docs" / "results" / "trust_sigma_seeds0-2"
 COVERAGE = ROOT / "docs" / "results" / "toy_coverage_seed0.csv"
+OWN_DATA_PAGE = ROOT / "docs" / "own_data.md"
+EXAMPLE_RUNS = ROOT / "docs" / "results" / "validate_examples_seeds0-4"
 
 #: the README's findings at a glance: (paper, claim, study, quantity)
 HEADLINES = [
@@ -197,6 +200,9 @@ def render() -> dict[Path, str]:
     for name, lines in trust_sections().items():
         trust = _between(trust, f"<!-- {name}: begin -->", f"<!-- {name}: end -->", lines)
     out[TRUST_PAGE] = trust
+    meta = json.loads((EXAMPLE_RUNS / "sweep.json").read_text())
+    out[OWN_DATA_PAGE] = _between(OWN_DATA_PAGE.read_text(), "<!-- example: begin -->",
+                                  "<!-- example: end -->", example(EXAMPLE_RUNS, meta))
     return out
 
 

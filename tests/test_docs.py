@@ -10,6 +10,7 @@ import pandas as pd
 
 from studies import docs
 from studies.benchmark.page import PARTS, measured
+from studies.own_data import page as own_data_page
 from studies.sigma import page
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -19,7 +20,7 @@ def test_the_committed_pages_are_what_the_summary_renders():
     rendered = docs.render()
     assert set(rendered) == {ROOT / "README.md", ROOT / "docs/results/paper000.md",
                              ROOT / "docs/results/paper001.md", ROOT / "docs/benchmark.md",
-                             ROOT / "docs/trust_sigma.md"}
+                             ROOT / "docs/trust_sigma.md", ROOT / "docs/own_data.md"}
     for path, text in rendered.items():
         assert path.read_text() == text, f"{path.name}: run python -m studies.docs"
 
@@ -88,6 +89,23 @@ def test_the_trust_sigma_tables_read_their_runs():
         frame.loc["spearman/rms/stan/preview", "reproduced"] = "-0.6"
     line = [r for r in page.validity(flipped) if r.startswith("| Stan, preview")][0]
     assert line.split(" | ")[-1] == "**-0.6 / -0.6 / -0.6 (3)** |"
+
+
+def test_the_own_data_example_reads_its_runs():
+    """The example's table is seed 0's rows, and the verdict counts follow every seed."""
+    seeds = own_data_page.runs(docs.EXAMPLE_RUNS)
+    assert list(seeds) == [0, 1, 2, 3, 4]
+    first = seeds[0]
+    policy = float(first.loc["sigma/policy", "value"])
+    assert f"| policy | {policy:.2f} [" in "\n".join(own_data_page.table(first))
+    said = own_data_page.verdicts(seeds)
+    usual = first.loc["verdict/other", "value"].split(":")[0]
+    assert f'other: "{usual}" in 4 of 5' in said
+    changed = {s: f.copy() for s, f in seeds.items()}
+    changed[2].loc["verdict/other", "value"] = "indistinguishable from the source: both reach"
+    said = own_data_page.verdicts(changed)
+    assert f'other: "{usual}" in 3 of 5' in said and "it differs from the source in 4 of 5" in said
+    assert '"indistinguishable from the source" in 1 (seed 2' in said
 
 
 def test_numbers_read_as_written():
