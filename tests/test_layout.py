@@ -4,6 +4,8 @@ study imports another, and no two modules import each other."""
 import ast
 from pathlib import Path
 
+import pytest
+
 from studies._app.registry import STUDIES, all_studies
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -69,6 +71,20 @@ def test_the_registry_names_every_study_by_its_schema():
     for name, study in studies.items():
         assert study.schema.name == name
         assert callable(study.run) and callable(study.blueprint)
+
+
+def test_a_registry_entry_whose_schema_has_another_name_is_refused(monkeypatch):
+    from studies._app import registry
+
+    monkeypatch.setitem(registry.STUDIES, "toy", STUDIES["rank"])
+    registry.all_studies.cache_clear()
+    try:
+        with pytest.raises(TypeError, match=r"STUDIES\['toy'\].*schema's name is 'rank'"):
+            registry.all_studies()
+    finally:
+        monkeypatch.undo()
+        registry.all_studies.cache_clear()
+    assert registry.all_studies()["toy"].schema.name == "toy"
 
 
 def test_no_module_imports_a_study():

@@ -56,7 +56,9 @@ def all_studies() -> dict[str, Study]:
         module_name, schema_name = target.split(":")
         module = importlib.import_module(module_name)
         schema = getattr(module, schema_name)
-        assert schema.name == name, f"{target}: its schema's name is {schema.name!r}"
+        if schema.name != name:  # its YAML, its run folder and its rows go by the name
+            raise TypeError(f"STUDIES[{name!r}] = {target!r}: its schema's name is "
+                            f"{schema.name!r}, not {name!r}")
         found[name] = Study(name, schema, module.run, module.blueprint,
                             getattr(module, "VALUE_COLUMN", "reproduced"),
                             getattr(module, "summary_tables", None))

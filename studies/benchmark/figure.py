@@ -30,9 +30,10 @@ def times_figure(timings: list[Timing], ctx: RunContext) -> None:
             labelled.add(t.impl)
     ax.set_yscale("log")
     ax.set_xticks(range(len(tasks)), tasks, rotation=30, ha="right", fontsize=8)
-    ax.set_ylabel("median seconds")
+    ax.set_ylabel("seconds, best of repeated calls")
     ax.set_title("Benchmark: ours against hmmlearn and scikit-learn (grey)")
-    ax.legend(fontsize=7, ncol=2)
+    # outside the axes, right of the last group: no bar hides behind it
+    ax.legend(fontsize=7, ncol=1, loc="upper left", bbox_to_anchor=(1.005, 1.0))
     ctx.save_figure(fig, "benchmark_times.png")
 
 

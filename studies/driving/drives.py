@@ -81,12 +81,18 @@ def _cached_drive(settings: DrivingSettings, ctx: RunContext, kind: str, key: di
                                                       make, code=DRIVE_CODE))
 
 
+def _unperturbed_drive(settings: DrivingSettings, name: str, ctx: RunContext, what: str,
+                       stream: str) -> DriveLog:
+    """The subject driving as it does, on the road and with the noise of ``stream``."""
+    params = settings.drivers[name].params.build()
+    return _cached_drive(settings, ctx, f"{name} {what}", {"driver": asdict(params)},
+                         ctx.seed_for(f"road/{stream}"), lambda: make_driver(params),
+                         settings.n_steps, ctx.seed_for(f"drive/{stream}"))
+
+
 def source_drive(settings: DrivingSettings, name: str, ctx: RunContext) -> DriveLog:
     """The subject's ordinary drive: the validating HMM's source data."""
-    params = settings.drivers[name].params.build()
-    return _cached_drive(settings, ctx, f"{name} source", {"driver": asdict(params)},
-                         ctx.seed_for(f"road/{name}"), lambda: make_driver(params),
-                         settings.n_steps, ctx.seed_for(f"drive/{name}"))
+    return _unperturbed_drive(settings, name, ctx, "source", name)
 
 
 def demonstrations(settings: DrivingSettings, name: str, ctx: RunContext) -> DriveLog:
@@ -102,10 +108,7 @@ def demonstrations(settings: DrivingSettings, name: str, ctx: RunContext) -> Dri
 
 def reference_drive(settings: DrivingSettings, name: str, ctx: RunContext) -> DriveLog:
     """The subject on its model's test road from the same start."""
-    params = settings.drivers[name].params.build()
-    return _cached_drive(settings, ctx, f"{name} on the test road", {"driver": asdict(params)},
-                         ctx.seed_for(f"road/{name}_model"), lambda: make_driver(params),
-                         settings.n_steps, ctx.seed_for(f"drive/{name}_model"))
+    return _unperturbed_drive(settings, name, ctx, "on the test road", f"{name}_model")
 
 
 def validation_road_seeds(settings: DrivingSettings, name: str, ctx: RunContext) -> list:
