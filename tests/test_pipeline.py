@@ -84,7 +84,10 @@ def test_a_codebook_set_and_a_shared_encoder():
     reference = SymbolEncoder(n_levels=8, random_state=0).fit(X + Y)
     assert all((a == b).all() for a, b in zip(first.transform(X), reference.transform(X)))
     second = SymbolHMM(first.encoder_, DiscreteHMM(3, None, random_state=1, n_iter=3),
-                       fit_encoder=False).fit(Y)
+                       fit_encoder=False)
+    before = second.transform(Y)  # a shared encoder encodes before the HMM is fitted
+    assert all((a == b).all() for a, b in zip(before, reference.transform(Y)))
+    second.fit(Y)
     assert second.encoder_ is first.encoder_
     assert all((a == b).all() for a, b in zip(second.transform(Y), reference.transform(Y)))
     with pytest.raises(ValueError, match="already fitted"):
@@ -110,6 +113,28 @@ def test_fit_symbols_is_fit_without_encoding_again(subsequence, min_length):
     assert all((a == b).all() for a, b in zip(by_symbols.pieces_, expected))
     assert all((a == b).all() for a, b in zip(by_symbols.cut(symbols), expected))
     assert by_symbols.hmm_.n_symbols == encoder.n_symbols_
+
+
+def test_fit_symbols_keeps_short_tails_by_min_length_and_passes_fit_params():
+    """A last piece shorter than half the length is dropped unless ``min_length`` keeps
+    it; ``fit_params`` reach the HMM's fit; a fitted pipeline retrains its HMM alone."""
+    X = trajectories(6)
+    encoder = SymbolEncoder(n_levels=8, random_state=0).fit(X)
+    symbols = [s[:30] for s in encoder.transform(X)]  # 25 + a tail of 5 each
+    dropped = SymbolHMM(encoder, DiscreteHMM(3, None, random_state=0), 25,
+                        fit_encoder=False).fit_symbols(symbols, n_iter=2)
+    kept = SymbolHMM(encoder, DiscreteHMM(3, None, random_state=0), 25, min_length=1,
+                     fit_encoder=False).fit_symbols(symbols, n_iter=2)
+    assert [len(p) for p in dropped.pieces_] == [25] * len(symbols)
+    assert [len(p) for p in kept.pieces_] == [25, 5] * len(symbols)
+    assert [len(p) for p in kept.cut(symbols[:1])] == [25, 5]
+    assert dropped.hmm_.n_iter_ == kept.hmm_.n_iter_ == 2  # not the default 10
+
+    pipe = SymbolHMM(SymbolEncoder(n_levels=8, random_state=0),
+                     DiscreteHMM(3, None, random_state=0, n_iter=3)).fit(X)
+    first = pipe.hmm_.transmat_.copy()
+    pipe.fit_symbols(pipe.transform(trajectories(7)))  # the same codebook, new data
+    assert pipe.encoder_ is pipe.encoder and not np.array_equal(first, pipe.hmm_.transmat_)
 
 
 def test_fit_symbols_refuses_an_encoder_it_cannot_trust_as_fitted():
