@@ -16,7 +16,9 @@ def times_figure(timings: list[Timing], ctx: RunContext) -> None:
     """
     tasks = list(dict.fromkeys(t.task for t in timings))
     bases = list(dict.fromkeys(_base(t.impl) for t in timings if t.impl not in REFERENCES))
-    colours = dict(zip(bases, plt.get_cmap("tab10").colors * (1 + len(bases) // 10)))
+    # tab20 without its greys (grey is the references'): 18 colours, one per backend
+    palette = [c for i, c in enumerate(plt.get_cmap("tab20").colors) if i not in (14, 15)]
+    colours = dict(zip(bases, palette * (1 + len(bases) // len(palette))))
     fig, ax = plt.subplots(figsize=(max(6.0, 1.3 * len(tasks)), 4.2))
     labelled = set()
     for g, task in enumerate(tasks):
