@@ -2,10 +2,10 @@
 
 Why generated: for a handful of states the forward recursion is a chain of dependent
 multiply-adds, and its speed is the chain's latency. A loop over states with the state
-count known only at run time keeps the vectors in memory and reloads ``A`` every step
-(measured: 35-60 ns a symbol for 5 states); written out with one local variable per
-state and ``A`` held in registers, the same recursion runs at the latency of its chain
-(about 10 ns). So the kernels are written out as source text for the model's number of
+count known only at run time keeps the vectors in memory and reloads ``A`` every step;
+written out with one local variable per state and ``A`` held in registers, the same
+recursion runs at the latency of its chain, several times faster (the benchmark's
+``kernels`` part, docs/benchmark.md). So the kernels are written out as source text for the model's number of
 states and for the transitions that can be non-zero (a Bakis model's zeros are exact and
 stay so, so its terms are left out), saved beside the compiled-code cache and compiled
 with numba's on-disk cache: each (states, band) pair compiles once per machine.
@@ -19,7 +19,8 @@ Numerics (Rabiner's scaling, done lazily):
   restored after). Without this, a left-right model's states that the mass has left
   decay into subnormals and stay there (a fixed point of subnormal rounding near
   1e-321), and every operation on or producing a subnormal costs about a hundred times
-  a normal one: that was the 105 ms before a long Bakis fit's first iteration. The
+  a normal one: that was most of a long Bakis fit's time before its first iteration
+  (docs/notebook/kernels.md). The
   states so dropped weigh less than 1e-250 of the vector's sum. (Off x86 the kernels
   run without it: the same numbers, slower in that case.)
 - Posteriors need no stored scales: at each backward step the normalizer
@@ -402,8 +403,8 @@ def posteriors(emissions, symbols, startprob, trans, lengths, parallel: bool = F
 
     A sequence the model cannot produce gets -inf and adds nothing to the counts.
     ``work``: a (sum T, N) float64 array for the forward vectors, reused across EM
-    iterations (a fresh one costs a page fault per 4 kB: about 4 ms per 100,000 symbols
-    of 5 states, half an iteration). ``module``: the kernel module to run (default:
+    iterations (a fresh one costs a page fault per 4 kB, a large share of an
+    iteration's time on long sequences: docs/notebook/kernels.md). ``module``: the kernel module to run (default:
     ``kernels`` chooses for the model's size; the benchmark times both kinds).
     """
     module, args = _arrays(emissions, symbols, startprob, trans, lengths, module)

@@ -19,8 +19,8 @@ the output layer's input row). So ``A^-1`` is a diagonal plus a rank-one matrix
 (inverted by Sherman-Morrison, for any number of outputs), and each update of ``P_i``
 is a rank-one downdate ``t t^T``, written with ``t = sqrt(s) P_i g`` so that a
 symmetric ``P_i`` stays exactly symmetric. A step costs ``O(n_i^2)`` per group, and
-reads each ``P_i`` once: the downdate is fused with the next sample's ``P_i g`` (about
-5.5 us per candidate and sample at ``n_h = 82``, two outputs, one core). That pass takes
+reads each ``P_i`` once: the downdate is fused with the next sample's ``P_i g`` (its
+cost measured: docs/notebook/cascade.md). That pass takes
 rows four at a time, on a copy of ``P_i`` with a fixed row stride, so each entry of
 ``P_i g`` is loaded and stored once per four rows; it still adds the rows' terms one
 after another, so the results equal row-at-a-time code's bit for bit. Candidates run

@@ -33,13 +33,13 @@ def nearest(X: np.ndarray, codebook: np.ndarray) -> tuple[np.ndarray, np.ndarray
     scipy.cluster.vq.vq on blocks of rows: for 5 or more dimensions vq computes
     ||x||^2 + ||c||^2 - 2 x.c with one GEMM into an (n, k) array and then scans it;
     past a few MB that array leaves the cache, and blocks of `BLOCK_DISTANCES`
-    distances halve vq's time at 256 codewords x 35,000 rows (47 -> 20 ms). The codes
+    distances about halve vq's time at 256 codewords x 35,000 rows (measured:
+    docs/notebook/kernels.md). The codes
     and distances are vq's on the whole of X to rounding: the GEMM may sum a dot
     product in another order for another block shape, so a code may differ only
     between codewords equally near to rounding (the tests check it). Ties go to the
-    lowest index. vq rather
-    than cKDTree: a KD-tree gains little in 16 dimensions (64 ms for a single-threaded
-    build + query at that size).
+    lowest index. vq rather than cKDTree: a KD-tree gains little in 16 dimensions (its
+    build and query were slower at that size).
     """
     rows = max(1, BLOCK_DISTANCES // len(codebook))
     blocks = [vq(X[start:start + rows], codebook, check_finite=False)

@@ -66,7 +66,7 @@ def _module_files(module: ModuleType) -> list[Path]:
 @functools.cache
 def _installed() -> dict[str, list[str]]:
     """Top-level module -> installed distributions: one scan of every installed
-    package's metadata (0.4 s on this project's environment), once per process."""
+    package's metadata, slow enough to do once per process."""
     return importlib.metadata.packages_distributions()
 
 

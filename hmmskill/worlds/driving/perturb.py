@@ -33,8 +33,8 @@ Stops show a model the state where learned drivers otherwise stay: standing, wit
 brake as the previous command, where the driver would accelerate. The stop is immediate
 rather than braked down from speed because braking from speed against the driver's
 wish would show "brake, then throttle" at every speed, and models trained on that
-brake too little before curves (measured: they drove up to 16% faster than their
-driver and left the road more often). A drop keeps the driver's own commands throughout.
+brake too little before curves (they drove faster than their driver and left the
+road more often: docs/notebook/results_2026-12-18.md). A drop keeps the driver's own commands throughout.
 
 The perturbation never sees the road: it acts on the command stream and on the car's
 speed only, so a log of a perturbed drive holds both what the car did (`delta`,
