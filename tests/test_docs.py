@@ -97,7 +97,7 @@ def test_the_own_data_example_reads_its_runs():
     assert list(seeds) == [0, 1, 2, 3, 4]
     first = seeds[0]
     policy = float(first.loc["sigma/policy", "value"])
-    assert f"| policy | {policy:.2f} [" in "\n".join(own_data_page.table(first))
+    assert f"| policy | {policy:.2f} [" in "\n".join(own_data_page.example_table(first))
     said = own_data_page.verdicts(seeds)
     usual = first.loc["verdict/other", "value"].split(":")[0]
     assert f'other: "{usual}" in 4 of 5' in said

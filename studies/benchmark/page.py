@@ -7,14 +7,11 @@ from __future__ import annotations
 
 import pandas as pd
 
+from .._app.markdown import table
+
 CASES = [(size, topology, what) for what in ("fit", "score") for size in ("batch", "long")
          for topology in ("ergodic", "bakis")]
 BACKENDS = ("numba_parallel", "numpy")
-
-
-def _table(header: list[str], rows: list[list[str]]) -> list[str]:
-    return ["| " + " | ".join(header) + " |", "|" + "---|" * len(header),
-            *["| " + " | ".join(r) + " |" for r in rows]]
 
 
 def _g(x: float, digits: int = 3) -> str:
@@ -78,9 +75,9 @@ def hmm_part(r: Results, config: dict) -> list[str]:
         f"Ours (`numba`, one thread) against hmmlearn's `CategoricalHMM(implementation="
         f"\"scaling\")`, {config['n_states']} states, {config['n_symbols']} symbols, "
         f"{config['em_iterations']} Baum-Welch iterations a fit:", "",
-        *_table(["case", "ours", "hmmlearn", "ours vs hmmlearn",
-                 "ns per symbol and state (ours / hmmlearn)", "share of the machine's limit"],
-                rows), "",
+        *table(["case", "ours", "hmmlearn", "ours vs hmmlearn",
+                "ns per symbol and state (ours / hmmlearn)", "share of the machine's limit"],
+               rows), "",
         f"- Every case: {_range(speedups)} hmmlearn's speed.",
         f"- Log-likelihoods agree with hmmlearn to {_g(max(loglik), 2)} relative or "
         f"better, the parameters after the fit to {_g(max(params), 2)}.",
@@ -128,7 +125,7 @@ def simulators_part(r: Results, config: dict) -> list[str]:
             for world, slow, fast, slow_rt, fast_rt, speedup in SIMULATORS]
     lines = ["Each world in the dm_control loop and compiled, side by side, one core, wall "
              "clock:", "",
-             *_table(["world", "dm_control loop", "compiled", "speed-up"], rows), ""]
+             *table(["world", "dm_control loop", "compiled", "speed-up"], rows), ""]
     if r.has("sim/driving/dm_control/python_share"):
         lines.append(
             f"In the dm_control loop {r('sim/driving/dm_control/python_share'):.1%} of a driving step "
@@ -157,8 +154,8 @@ def kernels_part(r: Results, config: dict) -> list[str]:
             f"{config['sequence_length']} symbols, one forward-backward pass, ns per "
             "symbol and state (CPU time; compile time on the wall clock, in a fresh "
             "folder):", "",
-            *_table(["topology, states", "transitions written out", "the library picks",
-                     "compile", "generated", "generic", "generated / generic"], rows), "",
+            *table(["topology, states", "transitions written out", "the library picks",
+                    "compile", "generated", "generic", "generated / generic"], rows), "",
             "Generated and generic kernels' log-likelihoods: " + (
                 "identical." if max(diffs) == 0 else
                 f"at most {_g(max(diffs), 2)} apart, relative.")]
@@ -177,7 +174,7 @@ def lbg_part(r: Results, config: dict) -> list[str]:
     return [f"LBG at {config['lbg_levels']} levels on {config['lbg_vectors']:,} "
             f"{config['lbg_dims']}-dimensional spectra against scikit-learn's KMeans, one "
             f"thread each, CPU time, best of {config['lbg_repeats']}:", "",
-            *_table(["", "time", "KMeans's time / this", "distortion / KMeans's"], rows)]
+            *table(["", "time", "KMeans's time / this", "distortion / KMeans's"], rows)]
 
 
 #: part -> (its heading, its text)

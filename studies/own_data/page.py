@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from .._app.markdown import table
 from .data import SOURCE
 
 HELDOUT = "source_heldout"
@@ -33,7 +34,7 @@ def compared_sets(frame: pd.DataFrame) -> list[str]:
     return [q.split("/", 1)[1] for q in frame.index if q.startswith("verdict/")]
 
 
-def table(frame: pd.DataFrame) -> list[str]:
+def example_table(frame: pd.DataFrame) -> list[str]:
     """One run's sigma, symmetric sigma and verdict per set, the noise floor first."""
     low, high = (float(frame.loc[f"sigma/{SOURCE}/ci_{e}", "value"]) for e in ("low", "high"))
     rows = [["source (the demos themselves)", f"1 by definition [{low:.2f}, {high:.2f}]", "",
@@ -45,8 +46,8 @@ def table(frame: pd.DataFrame) -> list[str]:
                      _interval(frame, f"symmetric/{name}")
                      if f"symmetric/{name}" in frame.index else "",
                      frame.loc[f"verdict/{name}", "value"]])
-    return ["| validate | one-sided sigma (95% CI) | symmetric (95% CI) | verdict |",
-            "|---|---|---|---|", *["| " + " | ".join(r) + " |" for r in rows]]
+    return table(["validate", "one-sided sigma (95% CI)", "symmetric (95% CI)", "verdict"],
+                 rows)
 
 
 def verdicts(seeds: dict[int, pd.DataFrame]) -> str:
@@ -74,4 +75,4 @@ def example(folder: Path, meta: dict) -> list[str]:
     return [f"On the example files (seed {next(iter(seeds))}; `{meta['command']}` at "
             f"{meta['commit']} on {meta['date']}, every run in "
             "`docs/results/validate_examples_seeds0-4/`):", "",
-            *table(next(iter(seeds.values()))), "", verdicts(seeds)]
+            *example_table(next(iter(seeds.values()))), "", verdicts(seeds)]

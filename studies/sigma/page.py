@@ -11,6 +11,8 @@ from pathlib import Path
 
 import pandas as pd
 
+from .._app.markdown import table
+
 CHOICES = ("n_states", "n_levels", "window", "subsequence", "training_fraction", "init")
 FINDINGS = {
     "styles_far_apart": "the styles are far apart (both cross terms < 0.5)",
@@ -46,11 +48,6 @@ COVERAGE_METHODS = {"independent": "independent pieces", "block": "blocks",
 CI = re.compile(r"CI \[([-0-9.e+]+), ([-0-9.e+]+)\]")
 
 
-def _table(header: list[str], rows: list[list[str]]) -> list[str]:
-    return ["| " + " | ".join(header) + " |", "|" + "---|" * len(header),
-            *["| " + " | ".join(r) + " |" for r in rows]]
-
-
 def read(path: Path) -> pd.DataFrame:
     """A results.csv as text, indexed by quantity."""
     return pd.read_csv(path, keep_default_na=False, dtype=str).set_index("quantity")
@@ -78,8 +75,8 @@ def coverage(frame: pd.DataFrame) -> list[str]:
     held = [value(frame, f"coverage/{n}/{m}/held_out") for n in COVERAGE_SETS
             for m in COVERAGE_METHODS]
     within = sum(0.90 <= h <= 0.98 for h in held)
-    return [*_table(["compared set", *[f"{label}, development / held out"
-                                       for label in COVERAGE_METHODS.values()]], rows), "",
+    return [*table(["compared set", *[f"{label}, development / held out"
+                                      for label in COVERAGE_METHODS.values()]], rows), "",
             f"Runs per half: {runs_per_half}. Held-out cells within the goal of 90-98%: "
             f"{within} of {len(held)} (range {min(held):.2f}-{max(held):.2f})."]
 
@@ -105,7 +102,7 @@ def findings(seeds: dict[int, pd.DataFrame]) -> list[str]:
     seeds_text = ", ".join(map(str, seeds))
     return [f"At how many settings of each choice a finding holds, seeds {seeds_text} "
             "(one choice moved at a time, the others at the paper's setting):", "",
-            *_table(["finding", *CHOICES, "at every setting, seeds"], rows)]
+            *table(["finding", *CHOICES, "at every setting, seeds"], rows)]
 
 
 def sigma_ranges(seeds: dict[int, pd.DataFrame]) -> list[str]:
@@ -128,7 +125,7 @@ def sigma_ranges(seeds: dict[int, pd.DataFrame]) -> list[str]:
         intervals.append(f"{name.title()}'s {', '.join(f'[{a}, {b}]' for a, b in spans)}")
     return ["sigma of a sequence under an HMM, per seed: bold at the paper's setting, in "
             "brackets the range over every setting of every choice:", "",
-            *_table(["cell", *[f"seed {s}" for s in seeds]], rows), "",
+            *table(["cell", *[f"seed {s}" for s in seeds]], rows), "",
             "The fresh drives' 95% bootstrap intervals at the paper's setting, seed by "
             f"seed: {'; '.join(intervals)}."]
 
@@ -185,7 +182,7 @@ def validity(seeds: dict[int, pd.DataFrame]) -> list[str]:
             "is strictly monotone; bold: against the truth in every seed. Held-out "
             "accuracy: naming which level produced a held-out recording by the nearest "
             "level under the measure (chance 1 in 6):", "",
-            *_table(["family", *MEASURES.values()], rows)]
+            *table(["family", *MEASURES.values()], rows)]
 
 
 def _own_range(frame: pd.DataFrame, driver: str, measure: str) -> tuple[float, float]:
@@ -218,8 +215,8 @@ def learned_models(seeds: dict[int, pd.DataFrame]) -> list[str]:
             "drives at each family's level 0 (another road), seeds "
             f"{' / '.join(map(str, seeds))}; bold: in how many seeds the model falls "
             "outside the range:", "",
-            *_table(["measure", "Oliver's model (his range)", "Stan's model (his range)"],
-                    rows)]
+            *table(["measure", "Oliver's model (his range)", "Stan's model (his range)"],
+                   rows)]
 
 
 def sections(coverage_frame: pd.DataFrame, folder: Path, meta: dict) -> dict[str, list[str]]:
