@@ -108,6 +108,10 @@ class SymbolHMM(Estimator):
         """Symbol sequences cut as the HMM's training sequences are."""
         return cut(symbols, self.subsequence, self.min_length)
 
+    def origins(self, symbols) -> np.ndarray:
+        """The index of the sequence each piece of ``cut(symbols)`` came from."""
+        return origins(symbols, self.subsequence, self.min_length)
+
     def pieces(self, X) -> list[np.ndarray]:
         """The HMM's training sequences of trajectories ``X``."""
         return self.cut(self.transform(X))

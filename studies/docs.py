@@ -3,7 +3,8 @@ runs so that every number in the docs has a run behind it: the results pages and
 README's findings table from the summary of the paper-scale reproduction, the README's
 measured times from the timing files, the benchmark page's measured half from one
 benchmark run, the trust-sigma page's tables from the sensitivity, measures and
-coverage runs, and the own-data page's example from its runs (``tests/test_docs.py`` checks the committed pages are what this renders).
+coverage runs, and the own-data page's example from its runs (``tests/test_docs.py``
+checks the committed pages are what this renders).
 
 The summary is a sweep's own ``summary.csv`` (``docs/results/reproduction_seeds0-4.csv``)
 and the command and commit that made it (``reproduction_seeds0-4.json`` beside it).

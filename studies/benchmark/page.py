@@ -128,8 +128,8 @@ def simulators_part(r: Results, config: dict) -> list[str]:
              *table(["world", "dm_control loop", "compiled", "speed-up"], rows), ""]
     if r.has("sim/driving/dm_control/python_share"):
         lines.append(
-            f"In the dm_control loop {r('sim/driving/dm_control/python_share'):.1%} of a driving step "
-            f"is Python outside MuJoCo; MuJoCo's `mj_step` alone takes "
+            f"In the dm_control loop {r('sim/driving/dm_control/python_share'):.1%} of a "
+            "driving step is Python outside MuJoCo; MuJoCo's `mj_step` alone takes "
             f"{r('sim/driving/mj_step_us_per_step'):.1f} us a control step (4 substeps), "
             f"the compiled loop {r('sim/driving/compiled/step_us_per_step'):.1f} us all "
             f"told; two cars on two threads drive "

@@ -24,10 +24,13 @@ def runs(folder: Path) -> dict[int, pd.DataFrame]:
     return dict(sorted(found.items()))
 
 
+def _bounds(frame: pd.DataFrame, quantity: str) -> str:
+    low, high = (float(frame.loc[f"{quantity}/ci_{end}", "value"]) for end in ("low", "high"))
+    return f"[{low:.2f}, {high:.2f}]"
+
+
 def _interval(frame: pd.DataFrame, quantity: str) -> str:
-    v = [float(frame.loc[q, "value"]) for q in (quantity, f"{quantity}/ci_low",
-                                                 f"{quantity}/ci_high")]
-    return f"{v[0]:.2f} [{v[1]:.2f}, {v[2]:.2f}]"
+    return f"{float(frame.loc[quantity, 'value']):.2f} {_bounds(frame, quantity)}"
 
 
 def compared_sets(frame: pd.DataFrame) -> list[str]:
@@ -36,9 +39,8 @@ def compared_sets(frame: pd.DataFrame) -> list[str]:
 
 def example_table(frame: pd.DataFrame) -> list[str]:
     """One run's sigma, symmetric sigma and verdict per set, the noise floor first."""
-    low, high = (float(frame.loc[f"sigma/{SOURCE}/ci_{e}", "value"]) for e in ("low", "high"))
-    rows = [["source (the demos themselves)", f"1 by definition [{low:.2f}, {high:.2f}]", "",
-             ""],
+    source = f"1 by definition {_bounds(frame, f'sigma/{SOURCE}')}"
+    rows = [["source (the demos themselves)", source, "", ""],
             ["source, held-out half (the noise floor)", _interval(frame, f"sigma/{HELDOUT}"),
              _interval(frame, f"symmetric/{HELDOUT}"), ""]]
     for name in compared_sets(frame):
@@ -62,8 +64,7 @@ def verdicts(seeds: dict[int, pd.DataFrame]) -> str:
         for verdict, _ in others:
             where = [s for s, v in said.items() if v == verdict]
             floors = ", ".join(f"seed {s}'s held-out interval "
-                               f"{_interval(seeds[s], f'sigma/{HELDOUT}').split(' ', 1)[1]}"
-                               for s in where)
+                               f"{_bounds(seeds[s], f'sigma/{HELDOUT}')}" for s in where)
             text += f", \"{verdict}\" in {len(where)} ({floors})"
         differs = sum("differs" in f.loc[f"verdict/{name}", "value"] for f in seeds.values())
         parts.append(text + f"; it differs from the source in {differs} of {len(seeds)}")

@@ -26,7 +26,7 @@ import rerun.blueprint as rrb
 from hmmskill.io.figures import similarity_heatmap
 from hmmskill.io.progress import progress
 from hmmskill.io.recording import bar_view, series_view
-from hmmskill.pipeline import SymbolHMM, origins
+from hmmskill.pipeline import SymbolHMM
 from hmmskill.similarity import (
     bootstrap_similarity,
     bootstrap_symmetric_similarity,
@@ -155,8 +155,7 @@ def run(study: ValidateStudy, ctx: RunContext) -> None:
         notes = {name: "; ".join(filter(None, [note, FLOOR_ZERO]))
                  for name, note in notes.items()}
     flat = {name: source.cut(seqs) for name, seqs in symbols.items()}
-    files = {name: origins(seqs, study.subsequence, min_length=1)
-             for name, seqs in symbols.items()}
+    files = {name: source.origins(seqs) for name, seqs in symbols.items()}
     ctx.recording.training_curve("hmm/training/loglik", hmm.history_)
     ctx.results.add("hmm/free_parameters", hmm.free_parameters(),
                     note=f"{study.hmm.n_states}-state {study.hmm.topology}, alphabet "
@@ -257,15 +256,13 @@ def _heldout(study, ctx, train_on, source_symbols) -> dict[str, tuple]:
     # one-sided floor's is (a warning, not a skip, where half is short of the budget:
     # the floor is then, if anything, lower).
     halves = (source_symbols[0::2], source_symbols[1::2])
-    models = [train_on(symbols, stream, f"of {what}") for symbols, stream, what in zip(
-        halves, ("hmm/heldout", "hmm/heldout_other"),
-        ("half the source", "the other half of the source"))]
+    whats = ("of half the source", "of the other half of the source")
+    models = [train_on(symbols, stream, what) for symbols, stream, what in
+              zip(halves, ("hmm/heldout", "hmm/heldout_other"), whats)]
     note, _ = (budget_note(m.hmm_, sum(map(len, m.pieces_)), f"HMM {what}",
-                           study.symbols_per_parameter)
-               for m, what in zip(models, ("of half the source",
-                                           "of the other half of the source")))
+                           study.symbols_per_parameter) for m, what in zip(models, whats))
     (half, other), (train, test) = (m.hmm_ for m in models), (m.pieces_ for m in models)
-    train_files, test_files = (origins(h, study.subsequence, min_length=1) for h in halves)
+    train_files, test_files = (m.origins(h) for m, h in zip(models, halves))
     sigma = stochastic_similarity(half, train, test)
     low, high, _ = bootstrap_similarity(
         half, train, test, n_boot=study.n_boot, confidence=study.confidence,

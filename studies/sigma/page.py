@@ -13,7 +13,6 @@ import pandas as pd
 
 from .._app.markdown import table
 
-CHOICES = ("n_states", "n_levels", "window", "subsequence", "training_fraction", "init")
 FINDINGS = {
     "styles_far_apart": "the styles are far apart (both cross terms < 0.5)",
     "models_closer_to_own_driver": "each model is closer to its own driver",
@@ -86,23 +85,29 @@ def _holds(note: str) -> tuple[int, int]:
     return int(k), int(n)
 
 
+def choices(frame: pd.DataFrame) -> list[str]:
+    """The choices the run moved, in its order (each has a ``finding/<choice>/...`` row)."""
+    first = next(iter(FINDINGS))
+    return [q.split("/")[1] for q in frame.index
+            if q.startswith("finding/") and q.endswith(f"/{first}")]
+
+
 def findings(seeds: dict[int, pd.DataFrame]) -> list[str]:
     """Per finding and choice, at how many of the choice's settings it held, per seed;
     and in how many seeds it held at every setting of every choice."""
+    moved = choices(next(iter(seeds.values())))
     rows = []
     for finding, label in FINDINGS.items():
-        cells, everywhere = [], 0
-        counts = {s: [_holds(f.loc[f"finding/{c}/{finding}", "note"]) for c in CHOICES]
+        counts = {s: [_holds(f.loc[f"finding/{c}/{finding}", "note"]) for c in moved]
                   for s, f in seeds.items()}
-        for j, _ in enumerate(CHOICES):
-            ks = [counts[s][j][0] for s in seeds]
-            cells.append(f"{' / '.join(map(str, ks))} of {counts[next(iter(seeds))][j][1]}")
+        cells = [f"{' / '.join(str(counts[s][j][0]) for s in seeds)} of "
+                 f"{counts[next(iter(seeds))][j][1]}" for j in range(len(moved))]
         everywhere = sum(all(k == n for k, n in c) for c in counts.values())
         rows.append([label, *cells, f"**{everywhere} of {len(seeds)}**"])
     seeds_text = ", ".join(map(str, seeds))
     return [f"At how many settings of each choice a finding holds, seeds {seeds_text} "
             "(one choice moved at a time, the others at the paper's setting):", "",
-            *table(["finding", *CHOICES, "at every setting, seeds"], rows)]
+            *table(["finding", *moved, "at every setting, seeds"], rows)]
 
 
 def sigma_ranges(seeds: dict[int, pd.DataFrame]) -> list[str]:

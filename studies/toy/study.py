@@ -19,7 +19,6 @@ import rerun.blueprint as rrb
 from hmmskill.io.progress import progress
 from hmmskill.io.recording import bar_view, series_view
 from hmmskill.monitor import subsequence_scores
-from hmmskill.pipeline import origins
 from hmmskill.similarity import (
     bootstrap_similarity,
     bootstrap_symmetric_similarity,
@@ -273,7 +272,7 @@ def _coverage_replicate(study: ToyStudy, ctx: RunContext, r: int) -> dict:
     system = train_hmm(study.hmm, encoder, symbols["system"], ctx.seed_for(f"{prefix}/hmm"),
                        study.subsequence)
     hmm, pieces = system.hmm_, {name: system.cut(seqs) for name, seqs in symbols.items()}
-    groups = {name: origins(seqs, study.subsequence) for name, seqs in symbols.items()}
+    groups = {name: system.origins(seqs) for name, seqs in symbols.items()}
     covered = {}
     for name in ("system_fresh", *MODELS):
         target = 1.0 if name == "system_fresh" else stochastic_similarity(
