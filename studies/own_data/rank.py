@@ -4,9 +4,11 @@
 [data.labels=FILE 'data.good=[smooth]']``
 
 The encoder and a left-right HMM are fitted on all operations; each operation (one
-file, one symbol sequence) is scored with the forward algorithm, total and per symbol,
-and ranked (Figure 8); the score of every operation after each Baum-Welch iteration is
-the training curve (Figure 7). With labels, the AUC of the ranking against them.
+file, one symbol sequence) is scored with the forward algorithm, total, per symbol and
+held for length, and ranked (Figure 8); the score of every operation after each
+Baum-Welch iteration is the training curve (Figure 7). With labels, the AUC of the
+ranking against them. Two warnings say when the ranking may be an artefact: a score
+that follows the recordings' length, and an AUC below one half.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 import rerun.blueprint as rrb
+from scipy.stats import spearmanr
 
 from hmmskill.io.figures import ranking_plot
 from hmmskill.io.recording import bar_view, series_view
@@ -48,8 +51,25 @@ from .data import (
 )
 
 log = logging.getLogger(__name__)
-RANK_BY = ("total", "per_symbol")
+#: what each ``study.rank_by`` ranks by (T: the operation's number of symbols; a + b T:
+#: the least-squares line of the total score on T over all operations)
+MEASURES = {"total": "log P(O|lambda)", "per_symbol": "log P(O|lambda) / T",
+            "length_controlled": "log P(O|lambda) - (a + b T)"}
+RANK_BY = tuple(MEASURES)
+#: the results row of each measure's AUC against the labels (the length-controlled one
+#: has the name and meaning of the SM^2 studies' residual row)
+AUC_ROWS = {"total": "auc/total", "per_symbol": "auc/per_symbol",
+            "length_controlled": "auc/length_controlled/residual"}
 LABEL_COLUMNS = ("label", "quality")
+
+#: A ranking score whose Spearman correlation with the operations' symbol count exceeds
+#: this in magnitude is said to follow length (``warning/length_effect``): it may rank
+#: durations rather than performance. One half is the usual bound of a strong
+#: correlation: a judgement, not a test (with few operations chance can reach it).
+LENGTH_RHO_LIMIT = 0.5
+#: A labelled AUC below this (chance) means the score orders the good operations below
+#: the bad ones (``warning/auc_below_half``).
+AUC_CHANCE = 0.5
 
 
 @dataclass
@@ -174,8 +194,9 @@ def run(study: RankStudy, ctx: RunContext) -> None:
     if study.hmm.floor == 0:
         budget = "; ".join(filter(None, [budget, FLOOR_ZERO]))
     curve = np.array(curve)  # (iterations, operations)
-    total, per_symbol = curve[-1], curve[-1] / lengths
-    key = total if study.rank_by == "total" else per_symbol
+    scores = {"total": curve[-1], "per_symbol": curve[-1] / lengths,
+              "length_controlled": held_for_length(curve[-1], lengths)}
+    total, per_symbol, key = scores["total"], scores["per_symbol"], scores[study.rank_by]
     order = np.argsort(-key, kind="stable")
     rank = np.empty(len(order), dtype=int)
     rank[order] = np.arange(1, len(order) + 1)
@@ -189,16 +210,17 @@ def run(study: RankStudy, ctx: RunContext) -> None:
                         note=f"log P(O|lambda), rank {rank[i]} of {len(names)} by "
                              f"{study.rank_by}; {lengths[i]} symbols")
         ctx.results.add(f"score/{name}/per_symbol", per_symbol[i],
-                        note="log P(O|lambda) / T")
+                        note=MEASURES["per_symbol"])
     for what, i in (("best", order[0]), ("worst", order[-1])):
         ctx.results.add(f"ranking/{what}", names[i], note=f"by {study.rank_by}: {key[i]:.4g}")
-    if labels is not None:
-        _auc(ctx, labels, names, total, per_symbol, study)
+    aucs = None if labels is None else _auc(ctx, labels, names, scores, study)
+    _artefacts(ctx, scores, lengths, aucs, study.rank_by)
 
     table = pd.DataFrame({"rank": rank, "trajectory": names,
                           "path": [str(t.path) for t in operations],
                           "samples": [len(t) for t in operations], "symbols": lengths,
-                          "loglik_total": total, "loglik_per_symbol": per_symbol})
+                          "loglik_total": total, "loglik_per_symbol": per_symbol,
+                          "loglik_length_controlled": scores["length_controlled"]})
     plot_labels = None
     if labels is not None:
         known = labels.reindex(names)
@@ -206,9 +228,8 @@ def run(study: RankStudy, ctx: RunContext) -> None:
         table["good"] = known.good.to_numpy()
         plot_labels = known.label.fillna("(unlabelled)").to_numpy()
     write_table(ctx, table.sort_values("rank"), "ranking.csv")
-    unit = "log P(O|lambda)" + (" / T" if study.rank_by == "per_symbol" else "")
     ctx.save_figure(ranking_plot(key, f"every operation's score ({study.rank_by})",
-                                 unit, plot_labels), "ranking.png")
+                                 MEASURES[study.rank_by], plot_labels), "ranking.png")
     ends = dict.fromkeys([*order[:study.record_each_end],
                           *order[::-1][:study.record_each_end]])
     for i in ends:
@@ -242,14 +263,83 @@ def _training(ctx: RunContext, hmm, curve: np.ndarray, names: list[str], order) 
     ctx.save_figure(fig, "training_scores.png")
 
 
-def _auc(ctx, labels: pd.DataFrame, names, total, per_symbol, study) -> None:
+def held_for_length(total, lengths) -> np.ndarray:
+    """Each operation's total score held for length: its residual after the least-squares
+    line a + b T of the total score on the symbol count T, fitted over all operations.
+
+    The score whose AUC ``hmmskill.length_control.residual_auc`` gives (which returns only
+    the AUC); a ranking needs each operation's value. Equal lengths leave total - mean.
+    """
+    total, lengths = np.asarray(total, dtype=float), np.asarray(lengths, dtype=float)
+    design = np.stack([np.ones_like(lengths), lengths], axis=1)
+    return total - design @ np.linalg.lstsq(design, total, rcond=None)[0]
+
+
+def length_spearman(score, lengths) -> float:
+    """Spearman's rho of a score with the symbol count; NaN where either is constant."""
+    if np.ptp(score) == 0 or np.ptp(lengths) == 0:
+        return float("nan")
+    return float(spearmanr(score, lengths).statistic)
+
+
+def _auc(ctx, labels: pd.DataFrame, names, scores: dict, study) -> dict:
+    """``auc/...`` of every measure against the labels; returns them by measure."""
     labelled = np.array([n in labels.index for n in names])
     good = labels.good.reindex(names, fill_value=False).to_numpy(dtype=bool)
     if not labelled.all():
         log.warning("%d of %d operations have no label; the AUC leaves them out",
                     (~labelled).sum(), len(names))
-    for what, score in (("total", total), ("per_symbol", per_symbol)):
+    aucs = {}
+    for what, score in scores.items():
         ranked = " (the ranking's measure)" if what == study.rank_by else ""
-        ctx.results.add(f"auc/{what}", roc_auc(score[labelled], good[labelled]),
+        held = (", the total score's residual after a least-squares line on the symbol "
+                "count over all operations" if what == "length_controlled" else "")
+        aucs[what] = roc_auc(score[labelled], good[labelled])
+        ctx.results.add(AUC_ROWS[what], aucs[what],
                         note=f"{good[labelled].sum()} good vs {(~good[labelled]).sum()} "
-                             f"others, labels {study.data.good} as good{ranked}")
+                             f"others, labels {study.data.good} as good{held}{ranked}")
+    return aucs
+
+
+def _artefacts(ctx, scores: dict, lengths, aucs: Optional[dict], rank_by: str) -> None:
+    """Whether the ranking may be an artefact: ``length_spearman/MEASURE`` for every
+    measure, ``warning/length_effect`` (1 or 0) for the ranking's, and with labels
+    ``warning/auc_below_half``; each warning also in the log."""
+    rho = {what: length_spearman(score, lengths) for what, score in scores.items()}
+    for what, r in rho.items():
+        ctx.results.add(f"length_spearman/{what}", r,
+                        note=f"Spearman rho of {MEASURES[what]} with the symbol count over "
+                             f"{len(lengths)} operations; beyond +-{LENGTH_RHO_LIMIT} the "
+                             "score follows length" + (" (the ranking's measure)"
+                                                       if what == rank_by else ""))
+    follows = bool(abs(rho[rank_by]) > LENGTH_RHO_LIMIT)  # NaN: lengths equal, no effect
+    if follows:
+        others = sorted((w for w in rho if w != rank_by and np.isfinite(rho[w])),
+                        key=lambda w: abs(rho[w]))
+        instead = (f"rank by study.rank_by={others[0]} (rho {rho[others[0]]:.2f})"
+                   if others else "rank by another measure")
+        note = (f"the ranking by {rank_by} follows recording length (rho {rho[rank_by]:.2f} "
+                f"with the symbol count, |rho| > {LENGTH_RHO_LIMIT}): it may rank durations "
+                f"rather than performance; {instead}, or keep it only if length is itself "
+                "the quality you mean (slow operations take longer)")
+        log.warning(note)
+    elif np.isnan(rho[rank_by]):
+        note = "every operation has the same number of symbols, or one score: no length effect"
+    else:
+        note = (f"the ranking by {rank_by} does not follow length (|rho| "
+                f"{abs(rho[rank_by]):.2f} <= {LENGTH_RHO_LIMIT})")
+    ctx.results.add("warning/length_effect", int(follows), note=note)
+    if aucs is None:
+        return
+    below = bool(aucs[rank_by] < AUC_CHANCE)
+    if below:
+        note = (f"{AUC_ROWS[rank_by]} {aucs[rank_by]:.2f} < {AUC_CHANCE}: the score orders "
+                "good recordings below bad ones (worse than chance), often a length or "
+                f"tempo effect (see length_spearman/{rank_by}); check that data.good names "
+                "the good labels, and compare " + ", ".join(
+                    f"{AUC_ROWS[w]} {a:.2f}" for w, a in aucs.items() if w != rank_by))
+        log.warning(note)
+    else:
+        note = (f"{AUC_ROWS[rank_by]} {aucs[rank_by]:.2f} >= {AUC_CHANCE}: good recordings "
+                "rank above bad ones more often than not")
+    ctx.results.add("warning/auc_below_half", int(below), note=note)
