@@ -172,16 +172,18 @@ def test_validate_readme_command_sigma_near_one_for_the_same_hmm(styles):
         r["sigma/policy/ci_high"])
     assert float(r["symmetric/policy"]) > 0.7
     assert float(r["symmetric/other"]) < 0.5 * float(r["symmetric/policy"])
-    assert float(r["sigma/source_heldout"]) == pytest.approx(
-        heldout_by_hand(styles / "demos"), rel=1e-9)
-    for form in ("sigma", "symmetric"):  # every number with its interval, the floor too
-        for name in ("policy", "other", "source_heldout"):
+    assert float(r["p_value/other"]) == pytest.approx(test_by_hand(styles, "other"))
+    for form in ("sigma", "symmetric", "effect", "heldout_sigma"):  # each with its interval
+        for name in ("policy", "other"):
             assert float(r[f"{form}/{name}/ci_low"]) <= float(r[f"{form}/{name}"]) <= float(
                 r[f"{form}/{name}/ci_high"]), (form, name)
-    assert r["verdict/policy"].startswith("indistinguishable from the source")
-    # smoke data: half the source trains a weak HMM, so the one-sided floor is low
-    # (0.52-0.93) and "other" (0.38-0.53) reaches it; the symmetric form says it differs
-    assert "differs from the source" in r["verdict/other"]
+    # fresh runs of the source's process: the test does not reject, and its held-out
+    # effect's interval holds 1; the other style differs, most in its level and speed
+    assert r["verdict/policy"].startswith("indistinguishable from the source at alpha 0.05")
+    assert float(r["effect/policy/ci_low"]) < 1 < float(r["effect/policy/ci_high"])
+    assert r["verdict/other"].startswith("differs from the source (p = ")
+    assert float(r["p_value/other"]) <= 0.05 < float(r["p_value/policy"])
+    assert {f"power/{c}" for c in ("none", "tempo_slow", "offset")} <= set(r.index)
     # own data: a value column, and no paper to compare with
     table = pd.read_csv(run / "results.csv", keep_default_na=False)
     assert list(table.columns) == ["quantity", "paper", "value", "note"]
@@ -197,34 +199,39 @@ def test_validate_readme_command_sigma_near_one_for_the_same_hmm(styles):
     assert counts["/hmm/window_loglik/policy/fresh_001"] == n_windows
 
 
-@pytest.mark.parametrize("sigma, symmetric, floor, expected", [
-    ((0.9, 0.85, 0.95), (0.9, 0.8, 0.95), {"sigma": (0.9, 0.88, 0.92),
-                                            "symmetric": (0.9, 0.86, 0.93)},
-     "indistinguishable from the source"),
-    ((0.5, 0.45, 0.55), (0.2, 0.15, 0.25), {"sigma": (0.9, 0.88, 0.92),
-                                            "symmetric": (0.9, 0.86, 0.93)},
-     "differs from the source"),
-    # the issue's case: a jerky style the one-sided form calls similar
-    ((1.04, 1.0, 1.09), (0.17, 0.15, 0.2), {"sigma": (0.9, 0.88, 0.92),
-                                             "symmetric": (0.9, 0.86, 0.93)},
-     "the one-sided form says similar but the symmetric form disagrees: trust the "
-     "symmetric (differs"),
-    ((0.5, 0.45, 0.55), (0.9, 0.87, 0.95), {"sigma": (0.9, 0.88, 0.92),
-                                            "symmetric": (0.9, 0.86, 0.93)},
-     "the symmetric form says similar but the one-sided form disagrees: trust the "
-     "symmetric (indistinguishable"),
-    # the top of the interval at exactly the floor's bottom reaches it
-    ((0.8, 0.7, 0.88), (0.8, 0.7, 0.86), {"sigma": (0.9, 0.88, 0.92),
-                                          "symmetric": (0.9, 0.86, 0.93)},
-     "indistinguishable"),
-    ((1.04, 1.0, 1.09), None, {"sigma": (0.9, 0.88, 0.92)},
-     "one-sided form only (too few symbols for an HMM of its own): it reaches"),
-    ((0.3, 0.2, 0.4), (0.2, 0.1, 0.3), {}, "no held-out level to compare with"),
-])
-def test_each_verdict_follows_the_stated_rule(sigma, symmetric, floor, expected):
-    from studies.own_data.verdict import verdict
+def fake_result(p_value: float, stream_p: dict) -> "TwoSampleResult":
+    from hmmskill.two_sample import TwoSampleResult
 
-    assert verdict(sigma, symmetric, floor).startswith(expected)
+    streams = pd.DataFrame({"p_value": list(stream_p.values())},
+                           index=pd.Index(list(stream_p), name="stream"))
+    return TwoSampleResult(p_value, (1, 1, 1), (1, 1, 1), (0.9, 1.1), streams, 99,
+                           pd.DataFrame())
+
+
+@pytest.mark.parametrize("p_value, power, expected", [
+    (0.01, {}, "differs from the source (p = 0.01 <= alpha 0.05); it differs most in speed"),
+    (0.05, {}, "differs from the source (p = 0.05"),  # at alpha exactly: rejected
+    (0.2, {"tempo_slow": ("a tempo change of 30% (slower)", 0.4),
+           "offset": ("an offset", 0.95)},
+     "indistinguishable from the source at alpha 0.05 (p = 0.2); on this source it would "
+     "miss a tempo change of 30% (slower) (power 0.40)"),
+    (0.2, {"offset": ("an offset", 0.95)}, "indistinguishable from the source at alpha "
+     "0.05 (p = 0.2); on this source it sees every standard change with power >= 0.9"),
+    (0.2, {}, "indistinguishable from the source at alpha 0.05 (p = 0.2)"),
+])
+def test_each_verdict_follows_the_stated_rule(p_value, power, expected):
+    from studies.own_data.verdict import judge
+
+    result = fake_result(p_value, {"speed": 0.01, "level/0": 0.5})
+    label, sentence = judge(result, 0.05, power)
+    assert sentence.startswith(expected) and label == expected.split()[0]
+
+
+def test_a_set_too_small_for_the_test_says_so():
+    from studies.own_data.verdict import too_few
+
+    assert too_few(3)[1].startswith("too few recordings to judge: 3, where the test needs "
+                                    "at least 4")
 
 
 def test_window_seconds_is_the_window_at_the_source_rate(styles, tmp_path):
@@ -246,24 +253,24 @@ def test_window_seconds_is_the_window_at_the_source_rate(styles, tmp_path):
                       "data.time_column=null")
 
 
-def heldout_by_hand(demos: Path) -> float:
-    """sigma/source_heldout from the library's parts: the encoder fitted on all source
-    files, an HMM trained on the 1st, 3rd, ... files' pieces, the others compared."""
+def test_by_hand(styles: Path, name: str) -> float:
+    """p_value/NAME of the README's validate command from the library's parts: the
+    test of the study's settings, seeded as the study seeds it."""
+    from studies.own_data.validate import content_digest
+
     register()
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
         cfg = compose(config_name="config", overrides=["study=validate", "scale=smoke"])
     study, _ = resolve(cfg)
-    ctx = RunContext(demos, 0, "smoke", cache=None, recording=None)
-    trajectories = [load_trajectory(p, time_column="time") for p in sorted(demos.glob("*.csv"))]
-    encoder = study.encoder.build(random_state=ctx.seed_for("encoder"))
-    symbols = encoder.fit([t.data for t in trajectories]).transform(
-        [t.data for t in trajectories])
-    pieces = [split_subsequences(s, study.subsequence, 1) for s in symbols]
-    train = [p for ps in pieces[0::2] for p in ps]
-    test = [p for ps in pieces[1::2] for p in ps]
-    half = study.hmm.fit(study.hmm.build(encoder.n_symbols_, ctx.seed_for("hmm/heldout")),
-                         train)
-    return stochastic_similarity(half, train, test)
+    ctx = RunContext(styles, 0, "smoke", cache=None, recording=None)
+    source, other = ([load_trajectory(p, time_column="time").data
+                      for p in sorted((styles / folder).glob("*.csv"))]
+                     for folder in ("demos", name))
+    encoder = study.encoder.build(random_state=ctx.seed_for("encoder")).fit(source)
+    pieces = [p for s in encoder.transform(other)
+              for p in split_subsequences(s, study.subsequence, 1)]
+    seed = ctx.seed_for(f"test/{content_digest(pieces)}")
+    return study.test.run(source, other, seed, study.encoder, study.hmm).p_value
 
 
 def test_rank_puts_the_sluggish_operations_at_the_bottom(tmp_path):
@@ -309,7 +316,7 @@ def test_every_file_format_gives_the_same_sigma(styles, tmp_path):
             assert np.array_equal(back.data, t.data) and np.array_equal(back.time, t.time)
     run = run_inprocess(tmp_path, "validate", f"data.source={styles / 'demos'}",
                         "study.n_boot=20",
-                        "study.heldout=false", "data.names=[time,steer,pedal]",
+                        "study.power_repeats=0", "data.names=[time,steer,pedal]",
                         *(f"+data.compare.{n}={tmp_path / n}" for n in formats))
     r = results(run)
     sigmas = [float(r[f"sigma/{n}"]) for n in formats]
@@ -384,7 +391,7 @@ def test_a_set_with_no_usable_window_is_an_error_and_short_files_can_be_skipped(
     folder = bad_inputs(lambda name, frame: frame.iloc[:10] if name != "other_003"
                         else frame)
     args = ["validate", f"data.source={styles / 'demos'}", "data.skip_short=true",
-            "study.n_boot=20", "study.heldout=false"]
+            "study.n_boot=20", "study.power_repeats=0"]
     run = run_inprocess(folder.parent, *args, f"+data.compare.policy={folder}")
     assert float(results(run)["symbols/policy"]) == 149  # only other_003 is kept
     (run / "results.csv").unlink()

@@ -16,7 +16,7 @@ from hmmskill.io.trajectories import TrajectoryError, load_trajectory, save_traj
 from studies._app.run import InputError
 from studies.own_data.validate import CompareData
 
-QUICK = ["study.n_boot=20", "study.heldout=false"]
+QUICK = ["study.n_boot=20", "study.power_repeats=0"]
 
 
 def copy_set(source, folder, change=None, n=3):

@@ -3,10 +3,16 @@
 ``python -m studies study=validate data.source='demos/*.csv'
 +data.compare.policy='rollouts/*.csv' [+data.compare.NAME=SPEC ...]``
 
-The encoder (normalizer, spectra, codebook) and a left-right HMM are fitted on the
-source; every set, the source included, gets sigma (Eq. 7) with a bootstrap interval;
-a set with enough symbols for an HMM of its own also gets the symmetric form and a
-column in the similarity heatmap. Every set is read and checked before any fitting.
+Each compared set gets a verdict from a two-sample test (``hmmskill.two_sample``):
+"same process as the source?", whole recordings permuted between the sets, its HMMs
+fitted on other recordings than it scores, at level ``data.alpha``, with a p-value
+and a held-out effect size. Beside it, what the test could not see on this source:
+its power against standard changes (tempo, bang-bang, jerk, noise, offset,
+amplitude) of held-out source recordings. The paper's own numbers stay: the encoder
+(normalizer, spectra, codebook) and a left-right HMM fitted on the source, and every
+set's sigma (Eq. 7) with a bootstrap interval, and the symmetric form where a set
+has enough symbols for an HMM of its own. Every set is read and checked before any
+fitting.
 
 The data settings and loading are shared with ``study=rank`` (``data.py``).
 """
@@ -27,6 +33,7 @@ from hmmskill.io.figures import similarity_heatmap
 from hmmskill.io.progress import progress
 from hmmskill.io.recording import bar_view, series_view
 from hmmskill.pipeline import SymbolHMM
+from hmmskill.two_sample import MIN_RECORDINGS, power_on_source
 from hmmskill.similarity import (
     bootstrap_similarity,
     bootstrap_symmetric_similarity,
@@ -44,6 +51,7 @@ from .._app.config import (
 )
 from .._app.run import RunContext
 from .._app.symbols import encode, train_hmm
+from .._app.two_sample import TestConfig
 from .data import (
     FLOOR_ZERO,
     SOURCE,
@@ -56,21 +64,24 @@ from .data import (
     record_trajectory,
     write_table,
 )
-from .verdict import VERDICT_RULE, judge
+from .verdict import VERDICT_RULE, judge, too_few
 
 log = logging.getLogger(__name__)
 #: set names that results.csv uses for rows of its own
-RESERVED = (SOURCE, "source_heldout")
+RESERVED = (SOURCE, "none")
 
 
 @dataclass
 class CompareData(DataConfig):
-    """The source set and any number of named comparison sets (name -> spec)."""
+    """The source set and any number of named comparison sets (name -> spec); ``alpha``:
+    the level of the test whose answer is each set's verdict."""
 
     compare: Dict[str, Any] = field(default_factory=dict)
+    alpha: float = 0.05
 
     def __post_init__(self):
         super().__post_init__()
+        require(0 < self.alpha < 1, "data.alpha", self.alpha, "in (0, 1)")
         entities: dict[str, str] = {}
         for name, spec in self.compare.items():
             require(name not in RESERVED and name.strip() != "" and "/" not in name,
@@ -97,12 +108,15 @@ class ValidateStudy:
     n_boot: int = 1000
     confidence: float = 0.95
     symbols_per_parameter: float = 10.0
-    heldout: bool = True
+    test: TestConfig = field(default_factory=TestConfig)
+    power_repeats: int = 10  # rounds of the test's power on the source (0: not measured)
     record_trajectories: int = 5
 
     def __post_init__(self):
         check_model(self)
         require_positive("study", self, "n_boot", "symbols_per_parameter")
+        require(self.power_repeats >= 0, "study.power_repeats", self.power_repeats,
+                ">= 0 (0: the test's power on the source is not measured)")
         require(self.subsequence >= 0, "study.subsequence", self.subsequence,
                 ">= 1, or 0 for whole trajectories")
         require(0 < self.confidence < 1, "study.confidence", self.confidence, "in (0, 1)")
@@ -134,8 +148,11 @@ def blueprint(study: ValidateStudy | None = None) -> rrb.Blueprint:
 
 
 def run(study: ValidateStudy, ctx: RunContext) -> None:
-    sets, study.encoder.window = load_sets(
-        study.data, {SOURCE: study.data.source, **study.data.compare}, study.encoder.window)
+    test_encoder = study.test.encoder
+    sets, window = load_sets(study.data, {SOURCE: study.data.source, **study.data.compare},
+                             max(study.encoder.window, test_encoder.window))
+    if study.data.window_seconds is not None:  # both encodings take the window given
+        study.encoder.window = test_encoder.window = window
     check_source(study.encoder, sets[SOURCE], "data.source")
     encoder, symbols = encode(study.encoder, {name: [t.data for t in trajectories]
                                               for name, trajectories in sets.items()},
@@ -177,17 +194,12 @@ def run(study: ValidateStudy, ctx: RunContext) -> None:
         symmetric[name] = _symmetric(study, ctx, (hmm, own), (flat[SOURCE], flat[name]),
                                      (files[SOURCE], files[name]), name,
                                      f"boot/symmetric/{content[name]}")
-    floor = _heldout(study, ctx, train, symbols[SOURCE]) if study.heldout else {}
-    verdicts = {name: judge(sigmas[name], symmetric.get(name), floor)
-                for name in study.data.compare}
-    for name, (_, sentence) in verdicts.items():
-        ctx.results.add(f"verdict/{name}", sentence, note=VERDICT_RULE)
-        log.info("%s: %s", name, sentence)
+    tests, verdicts = _tests(study, ctx, sets, content)
     table = similarity_matrix(hmms, flat)
-    ctx.save_figure(similarity_heatmap(table, "sigma: rows compared, columns the HMM's "
-                                              "training set"), "sigma_heatmap.png")
-    ctx.save_figure(_sigma_bars(sigmas, symmetric, floor, verdicts, study.confidence),
-                    "sigma_bars.png")
+    ctx.save_figure(similarity_heatmap(table, "sigma (Eq. 7, in-sample): rows compared, "
+                                              "columns the HMM's training set"),
+                    "sigma_heatmap.png")
+    ctx.save_figure(_test_figure(tests, sigmas, verdicts, study), "verdicts.png")
     _per_trajectory(study, ctx, source, sets, symbols, encoder.effective_hop)
 
 
@@ -243,69 +255,118 @@ def _symmetric(study, ctx, hmms, flats, groups, name: str, stream: str) -> tuple
     return value, low, high
 
 
-def _heldout(study, ctx, train_on, source_symbols) -> dict[str, tuple]:
-    """Both forms of sigma of half the source files against the other half, with their
-    intervals: what a comparison exactly as alike as the source's own trajectories
-    scores (the noise floor). ``train_on(symbols, stream, what)`` is the study's HMM
-    training. Returns {"sigma": (value, low, high), "symmetric": ...}, empty if the
-    source has one trajectory."""
-    if len(source_symbols) < 2:
-        log.warning("sigma/source_heldout not computed: the source has one trajectory")
-        return {}
-    # The other half's HMM, for the symmetric form, is trained on half the source as the
-    # one-sided floor's is (a warning, not a skip, where half is short of the budget:
-    # the floor is then, if anything, lower).
-    halves = (source_symbols[0::2], source_symbols[1::2])
-    whats = ("of half the source", "of the other half of the source")
-    models = [train_on(symbols, stream, what) for symbols, stream, what in
-              zip(halves, ("hmm/heldout", "hmm/heldout_other"), whats)]
-    note, _ = (budget_note(m.hmm_, sum(map(len, m.pieces_)), f"HMM {what}",
-                           study.symbols_per_parameter) for m, what in zip(models, whats))
-    (half, other), (train, test) = (m.hmm_ for m in models), (m.pieces_ for m in models)
-    train_files, test_files = (m.origins(h) for m, h in zip(models, halves))
-    sigma = stochastic_similarity(half, train, test)
-    low, high, _ = bootstrap_similarity(
-        half, train, test, n_boot=study.n_boot, confidence=study.confidence,
-        random_state=ctx.seed_for("boot/heldout"), source_groups=train_files,
-        other_groups=test_files)
-    pct = f"{100 * study.confidence:g}% bootstrap"
-    ctx.results.add("sigma/source_heldout", sigma,
-                    note="; ".join(filter(None, [
-                        "HMM trained on the 1st, 3rd, ... source files, the others "
-                        "compared: the noise floor of sigma for this source; "
-                        f"{pct} CI [{low:.3f}, {high:.3f}]", note])))
-    ctx.results.add("sigma/source_heldout/ci_low", low, note=pct)
-    ctx.results.add("sigma/source_heldout/ci_high", high, note=pct)
-    floor = {"sigma": (sigma, low, high)}
-    floor["symmetric"] = _symmetric(study, ctx, (half, other), (train, test),
-                                    (train_files, test_files), "source_heldout",
-                                    "boot/symmetric/heldout")
-    return floor
+def _tests(study, ctx, sets, content) -> tuple[dict, dict]:
+    """Every compared set's two-sample test against the source and its verdict, with
+    the test's power on the source beside them: results rows, and ({name: result},
+    {name: (label, sentence)})."""
+    source = [t.data for t in sets[SOURCE]]
+    power = _power(study, ctx, source, sets[SOURCE][0].sample_rate)
+    columns = _stream_words(list(sets[SOURCE][0].columns))
+    blind = {change: (row.description, row.power) for change, row in power.iterrows()
+             if change != "none"}
+    tests, verdicts = {}, {}
+    for name in progress(study.data.compare, desc="two-sample tests", unit="set"):
+        other = [t.data for t in sets[name]]
+        if len(other) < MIN_RECORDINGS:
+            verdicts[name] = too_few(len(other))
+        else:
+            tests[name] = result = study.test.run(
+                source, other, ctx.seed_for(f"test/{content[name]}"), study.encoder,
+                study.hmm, confidence=study.confidence)
+            _test_rows(ctx, name, result, columns, study.confidence)
+            verdicts[name] = judge(result, study.data.alpha, blind, columns)
+        ctx.results.add(f"verdict/{name}", verdicts[name][1], note=VERDICT_RULE)
+        log.info("%s: %s", name, verdicts[name][1])
+    return tests, verdicts
 
 
-def _sigma_bars(sigmas: dict[str, tuple], symmetric: dict[str, tuple],
-                floor: dict[str, tuple], verdicts: dict[str, tuple], confidence: float):
-    """Both forms of sigma per set with their intervals, the source's held-out level of
-    each as a band, and each set's verdict under its name."""
-    names = list(sigmas)
-    fig, ax = plt.subplots(figsize=(1.5 * len(names) + 3.0, 3.8))
-    x = np.arange(len(names))
-    forms = (("one-sided sigma", sigmas, "sigma", "tab:blue", -0.2),
-             ("symmetric sigma", symmetric, "symmetric", "tab:orange", 0.2))
-    for label, values, form, colour, shift in forms:
-        shown = [i for i, n in enumerate(names) if n in values]
-        v = np.array([values[names[i]] for i in shown]).reshape(-1, 3)
-        ax.bar(x[shown] + shift, v[:, 0], 0.38, yerr=np.abs(v[:, 1:] - v[:, :1]).T,
-               capsize=3, color=colour, label=label)
-        band = floor.get(form)
-        if band is not None:
-            ax.axhspan(band[1], band[2], color=colour, alpha=0.15, lw=0,
-                       label=f"source held-out, {label.split()[0]}")
+def _stream_words(columns: list[str]):
+    """A stream's name as the report words it: ``level/0`` -> ``level of x``."""
+    def word(stream: str) -> str:
+        feature, _, column = stream.partition("/")
+        return f"{feature} of {columns[int(column)]}" if column else feature
+    return word
+
+
+def _power(study, ctx, source: list, rate) -> pd.DataFrame:
+    """The test's power against each standard change of held-out source recordings, and
+    its error rate on them unchanged: rows ``power/CHANGE`` and ``power/none``."""
+    if study.power_repeats == 0 or len(source) < 2 * MIN_RECORDINGS:
+        if study.power_repeats:
+            log.warning("the test's power on the source not measured: it needs %d source "
+                        "recordings (two halves of %d), got %d", 2 * MIN_RECORDINGS,
+                        MIN_RECORDINGS, len(source))
+        return pd.DataFrame(columns=["description", "rejected", "power"])
+    with progress(desc="the test's power on the source", total=1, unit="run") as bar:
+        power = power_on_source(
+            source, lambda a, b, seed: study.test.run(a, b, seed, study.encoder, study.hmm,
+                                                      n_permutations=199),
+            rate=rate, repeats=study.power_repeats, alpha=study.data.alpha,
+            random_state=ctx.seed_for("power"))
+        bar.update()
+    half = len(source) // 2
+    for change, row in power.iterrows():
+        ctx.results.add(f"power/{change}", row.power,
+                        note=f"{row.description}: 'differs' at alpha {study.data.alpha:g} "
+                             f"in {row.rejected} of {study.power_repeats} tests of half the "
+                             f"source ({half} or {len(source) - half} recordings) against "
+                             "the other half" + ("" if change == "none" else ", changed"))
+    return power
+
+
+def _test_rows(ctx, name: str, result, columns, confidence: float) -> None:
+    """The test's p-value, its effect sizes with their intervals, and each stream's own
+    p-value (where the sets differ; uncorrected)."""
+    pct = f"{100 * confidence:g}% bootstrap over whole test recordings"
+    tested = result.scores[result.scores["part"] == "test"]
+    ctx.results.add(f"p_value/{name}", result.p_value,
+                    note=f"two-sample test, {result.n_permutations} permutations of "
+                         f"{len(tested)} held-out recordings (the other "
+                         f"{len(result.scores) - len(tested)} fitted the HMMs)")
+    for key, (value, low, high), what in (
+            ("effect", result.symmetric, "held-out symmetric sigma, every stream"),
+            ("heldout_sigma", result.sigma, "held-out sigma (Eq. 7), every stream")):
+        ctx.results.add(f"{key}/{name}", value, note=f"{what}; {pct} [{low:.3f}, "
+                                                     f"{high:.3f}]")
+        ctx.results.add(f"{key}/{name}/ci_low", low, note=pct)
+        ctx.results.add(f"{key}/{name}/ci_high", high, note=pct)
+    ctx.results.add(f"effect/{name}/null_low", result.null_symmetric[0],
+                    note="the held-out symmetric sigma's central range over the "
+                         "permutations: what one process gives at these set sizes")
+    ctx.results.add(f"effect/{name}/null_high", result.null_symmetric[1])
+    for stream, row in result.streams.iterrows():
+        ctx.results.add(f"p_value/{name}/{stream}", row.p_value,
+                        note=f"{columns(stream)}: this stream alone (uncorrected)")
+
+
+def _test_figure(tests: dict, sigmas: dict, verdicts: dict, study):
+    """Each set's held-out symmetric sigma with its interval over its own null range
+    (a band per set, so that none blends into another), its p-value and verdict under
+    its name, and the paper's in-sample sigma (Eq. 7) beside it."""
+    names = list(verdicts)
+    fig, ax = plt.subplots(figsize=(1.7 * len(names) + 3.0, 4.0))
+    for i, name in enumerate(names):
+        if name in tests:
+            result = tests[name]
+            low, high = result.null_symmetric
+            ax.fill_between([i - 0.35, i + 0.35], low, high, color="0.85", lw=0,
+                            label="one process: the permutations' range" if i == 0 else None)
+            value, lo, hi = result.symmetric
+            ax.errorbar(i - 0.1, value, [[value - lo], [hi - value]], fmt="o",
+                        color="tab:blue", capsize=4,
+                        label="held-out symmetric sigma (the test's effect)" if i == 0 else None)
+        value, lo, hi = sigmas[name]
+        ax.errorbar(i + 0.1, value, [[value - lo], [hi - value]], fmt="s", mfc="none",
+                    color="tab:orange", capsize=3,
+                    label="sigma, Eq. 7 (paper, in-sample)" if i == 0 else None)
     ax.axhline(1.0, color="k", lw=0.6)
-    short = {n: label for n, (label, _) in verdicts.items()}
-    ax.set_xticks(x, [f"{n}\n{short.get(n, '(the source)')}" for n in names], fontsize=8)
-    ax.set_ylabel(f"sigma, {100 * confidence:g}% bootstrap CI")
-    ax.set_title("similarity to the source: both forms, and the source's own level")
+    ax.set_yscale("log")
+    ax.set_xticks(range(len(names)), [
+        f"{n}\n{verdicts[n][0]}" + (f"\np = {tests[n].p_value:.3g}" if n in tests else "")
+        for n in names], fontsize=8)
+    ax.set_xlim(-0.6, len(names) - 0.4)
+    ax.set_ylabel(f"sigma ({100 * study.confidence:g}% interval), log scale")
+    ax.set_title(f"each set against the source: the test at alpha {study.data.alpha:g}")
     ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     fig.tight_layout()
     return fig

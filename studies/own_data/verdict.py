@@ -1,45 +1,43 @@
-"""What ``study=validate`` concludes about a compared set, in one plain sentence: its two
-forms of sigma against the source's own held-out level."""
+"""What ``study=validate`` concludes about a compared set, in one plain sentence: the
+two-sample test's answer at level ``data.alpha``, where the sets differ, and what the
+test could not have seen on this source."""
 
 from __future__ import annotations
 
+from hmmskill.two_sample import MIN_RECORDINGS, TwoSampleResult
+
 #: How ``verdict`` reads a compared set, as ``docs/own_data.md`` states it.
-VERDICT_RULE = ("a form reaches the source when its interval's top is at or above the "
-                "bottom of the source's held-out interval; where the two forms disagree, "
-                "trust the symmetric one")
+VERDICT_RULE = ("differs when the two-sample test's p-value is at most data.alpha "
+                "(whole recordings permuted between the sets, HMMs fitted on other "
+                "recordings); otherwise indistinguishable at that level, with the "
+                "changes the test had too little power to see on this source")
+#: the power under which a standard change counts as a blind spot of the test
+BLIND_POWER = 0.9
 
 
-def verdict(sigma: tuple, symmetric: tuple | None, floor: dict[str, tuple]) -> str:
-    """One plain sentence on a compared set: ``sigma`` and ``symmetric`` are (value,
-    low, high) of the two forms (``symmetric`` None where the set had too few symbols
-    for an HMM of its own), ``floor`` the source's held-out ones (``validate._heldout``)."""
-    return judge(sigma, symmetric, floor)[1]
+def too_few(n: int) -> tuple[str, str]:
+    """The verdict of a set with fewer recordings than the test needs."""
+    return "too few to judge", (
+        f"too few recordings to judge: {n}, where the test needs at least "
+        f"{MIN_RECORDINGS} (half to fit its HMMs, half to score) and many more for "
+        "power")
 
 
-def judge(sigma, symmetric, floor) -> tuple[str, str]:
-    """(the figure's short label, the sentence) of ``verdict``."""
-    if "sigma" not in floor:
-        both = "" if symmetric is None else f", symmetric {symmetric[0]:.3f}"
-        return "no noise floor", (
-            f"no held-out level to compare with (it needs 2 or more source "
-            f"trajectories and study.heldout): one-sided sigma {sigma[0]:.3f}{both}; "
-            "read them against 1 with care")
-    one = sigma[2] >= floor["sigma"][1]
-    if symmetric is None:
-        return "one-sided only", (
-            f"one-sided form only (too few symbols for an HMM of its own): it "
-            f"{'reaches' if one else 'falls below'} the source's held-out level, but "
-            "alone it can call a different style similar")
-    both = symmetric[2] >= floor["symmetric"][1]
-    if one and both:
-        return "similar", ("indistinguishable from the source: both forms reach its "
-                           "held-out level")
-    if not one and not both:
-        return "differs", "differs from the source: both forms fall below its held-out level"
-    if one:
-        return "trust symmetric:\ndiffers", (
-            "the one-sided form says similar but the symmetric form disagrees: trust the "
-            "symmetric (differs from the source)")
-    return "trust symmetric:\nsimilar", (
-        "the symmetric form says similar but the one-sided form disagrees: trust the "
-        "symmetric (indistinguishable from the source)")
+def judge(result: TwoSampleResult, alpha: float, power: dict[str, tuple[str, float]],
+          word=str) -> tuple[str, str]:
+    """(the figure's short label, the sentence) of a compared set. ``power``: standard
+    change -> (its description, the test's measured power against it on this source);
+    ``word``: a stream's name as the report says it."""
+    p = result.p_value
+    if result.differs(alpha):
+        where = [word(s) for s in result.differing_streams(alpha)]
+        place = f"; it differs most in {', '.join(where)}" if where else ""
+        return "differs", (f"differs from the source (p = {p:.3g} <= alpha {alpha:g})"
+                           f"{place}")
+    blind = [f"{text} (power {value:.2f})" for text, value in power.values()
+             if value < BLIND_POWER]
+    miss = ("; on this source it would miss " + "; ".join(blind)) if blind else (
+        f"; on this source it sees every standard change with power >= {BLIND_POWER:g}"
+        if power else "")
+    return "indistinguishable", (
+        f"indistinguishable from the source at alpha {alpha:g} (p = {p:.3g}){miss}")

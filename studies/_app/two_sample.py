@@ -1,0 +1,89 @@
+"""The settings of ``hmmskill.two_sample.similarity_test`` as a study sees them: the
+test of ``study=validate`` and the one ``study=calibration`` measures, one type for
+both, its defaults the library's (``hmmskill.streams``)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Dict, List, Optional
+
+from hmmskill.hmm import DiscreteHMM
+from hmmskill.streams import DEFAULT_FEATURES, DEFAULT_LEVELS, FEATURES, StreamEncoder
+from hmmskill.two_sample import TwoSampleResult, similarity_test
+
+from .config import EncoderConfig, HMMConfig, require, require_positive
+
+ENCODINGS = ("streams", "paper")
+
+
+@dataclass
+class StreamEncoderConfig:
+    """``hmmskill.streams.StreamEncoder``'s settings (the seed is the test's)."""
+
+    window: int = 16
+    hop: Optional[int] = None
+    features: List[str] = field(default_factory=lambda: list(DEFAULT_FEATURES))
+    n_levels: Dict[str, int] = field(default_factory=lambda: dict(DEFAULT_LEVELS))
+    max_windows: int = 50_000
+
+    def __post_init__(self):
+        try:
+            self.build()
+        except ValueError as exc:
+            raise ValueError(f"study.test.encoder: {exc}") from exc
+
+    def build(self, random_state=None) -> StreamEncoder:
+        return StreamEncoder(window=self.window, hop=self.hop, features=tuple(self.features),
+                             n_levels=dict(self.n_levels), max_windows=self.max_windows,
+                             random_state=random_state)
+
+
+@dataclass
+class TestConfig:
+    """The two-sample test: ``encoding`` "streams" (``encoder``, ``hmm``: the settings
+    chosen on the development generator) or "paper" (the study's own paper-000
+    encoder and left-right HMM, as an option); ``train_fraction`` of each set's
+    recordings fit the HMMs, the rest are scored and permuted ``n_permutations``
+    times; ``subsequence`` symbols per HMM sequence (0: whole recordings)."""
+
+    encoding: str = "streams"
+    encoder: StreamEncoderConfig = field(default_factory=StreamEncoderConfig)
+    hmm: HMMConfig = field(default_factory=lambda: HMMConfig(topology="ergodic", n_iter=30))
+    subsequence: int = 40
+    train_fraction: float = 0.4
+    n_permutations: int = 999
+    n_boot: int = 1000
+
+    def __post_init__(self):
+        require(self.encoding in ENCODINGS, "study.test.encoding", self.encoding,
+                f"one of {ENCODINGS}")
+        require(0 < self.train_fraction < 1, "study.test.train_fraction",
+                self.train_fraction, "in (0, 1)")
+        require(self.subsequence >= 0, "study.test.subsequence", self.subsequence,
+                ">= 1, or 0 for whole recordings")
+        require_positive("study.test", self, "n_permutations", "n_boot")
+
+    def window(self, paper: EncoderConfig) -> int:
+        """The window in samples of the encoding in use."""
+        return self.encoder.window if self.encoding == "streams" else paper.window
+
+    def run(self, source: list, other: list, seed: int, paper: EncoderConfig | None = None,
+            paper_hmm: HMMConfig | None = None, n_permutations: int | None = None,
+            confidence: float = 0.95) -> TwoSampleResult:
+        """``similarity_test`` of two lists of (t, d) arrays with these settings;
+        ``paper`` and ``paper_hmm``: the study's encoder and HMM, for "paper"."""
+        if self.encoding == "streams":
+            encoder, hmm = self.encoder.build(), self.hmm
+        else:
+            encoder, hmm = paper.build(), paper_hmm
+        model = DiscreteHMM(hmm.n_states, None, hmm.topology, hmm.max_jump,
+                            backend=hmm.backend)
+        return similarity_test(
+            source, other, encoder, model, subsequence=self.subsequence,
+            train_fraction=self.train_fraction,
+            n_permutations=n_permutations or self.n_permutations, n_boot=self.n_boot,
+            confidence=confidence, random_state=seed,
+            fit_params={"n_iter": hmm.n_iter, "tol": hmm.tol, "floor": hmm.floor})
+
+
+__all__ = ["FEATURES", "StreamEncoderConfig", "TestConfig"]
