@@ -25,6 +25,7 @@ STUDIES = {
     "model_selection": "studies.driving.model_selection:ModelSelectionStudy",
     "sensitivity": "studies.sigma.sensitivity:SensitivityStudy",
     "measures": "studies.sigma.measures:MeasuresStudy",
+    "calibration": "studies.sigma.calibration:CalibrationStudy",
     "sm2_cartesian": "studies.sm2.study:Sm2Cartesian",
     "sm2_joint": "studies.sm2.study:Sm2Joint",
     "sm2_velocity": "studies.sm2.study:Sm2Velocity",
