@@ -49,7 +49,9 @@ class ToyStudy(ToyWorld):
     per block; None: round(n^(1/3)), 1: independent). coverage_runs: replications of the
     whole toy for the intervals' coverage (0: off), the first coverage_development of
     them to choose bootstrap_block, the rest held out; coverage_fresh_runs: fresh runs a
-    side for the sigma the interval estimates.
+    side for the sigma the interval estimates; coverage_train_fraction: the share of the
+    source's runs that train the cross-fitted codebook and HMM, whose other runs make
+    the source's term of Eq. 7 out of sample.
     """
 
     PREFIX: ClassVar[str] = "study"
@@ -61,6 +63,7 @@ class ToyStudy(ToyWorld):
     coverage_runs: int = 0
     coverage_development: int = 0
     coverage_fresh_runs: int = 200
+    coverage_train_fraction: float = 0.5
 
     def __post_init__(self):
         super().__post_init__()
@@ -71,8 +74,11 @@ class ToyStudy(ToyWorld):
         require(0 <= self.coverage_development <= self.coverage_runs,
                 "study.coverage_development", self.coverage_development,
                 f"in [0, study.coverage_runs={self.coverage_runs}]")
-
-
+        require(0 < self.coverage_train_fraction < 1
+                and 1 <= n_train_runs(self.n_runs, self.coverage_train_fraction)
+                < self.n_runs, "study.coverage_train_fraction", self.coverage_train_fraction,
+                f"in (0, 1), leaving at least one of study.n_runs={self.n_runs} runs to "
+                "train on and one to hold out")
 
 
 def blueprint(study=None) -> rrb.Blueprint:
@@ -240,25 +246,40 @@ def _coverage(study: ToyStudy, ctx: RunContext) -> None:
     the training as it was (the bootstrap keeps the HMM fixed). For ``system_fresh`` it
     is 1. The first ``coverage_development`` replications chose the default block; the
     rest are held out.
+
+    Each replication measures two estimates of it, each against its own HMM's
+    population sigma: ``in_sample``, Eq. 7 as the paper takes it, the source's term on
+    the very pieces that trained the HMM (which the training fitted, so that term is too
+    high and sigma too low; rows ``coverage/<set>/<method>/<half>``), and
+    ``held_out_source``, cross-fitted: the codebook and HMM trained on
+    ``coverage_train_fraction`` of the source's runs and the source's term on the others
+    (``split_runs``; rows ``coverage/<set>/<method>/held_out_source/<half>``).
     """
     hits = {}
     for r in progress(range(study.coverage_runs), desc="interval coverage", unit="run"):
         for key, covered in _coverage_replicate(study, ctx, r).items():
             hits.setdefault(key, []).append(covered)
-    for (name, method), covered in hits.items():
+    n_train = n_train_runs(study.n_runs, study.coverage_train_fraction)
+    for (term, name, method), covered in hits.items():
         covered = np.asarray(covered, dtype=float)
+        row = f"coverage/{name}/{method}" + ("" if term == "in_sample" else f"/{term}")
+        source = "" if term == "in_sample" else (
+            f"; the source's term on {study.n_runs - n_train} of its {study.n_runs} runs, "
+            f"held out of the codebook's and HMM's training on the other {n_train}")
         for half, part in (("development", covered[:study.coverage_development]),
                            ("held_out", covered[study.coverage_development:])):
-            ctx.results.add(f"coverage/{name}/{method}/{half}",
+            ctx.results.add(f"{row}/{half}",
                             float(part.mean()) if len(part) else float("nan"),
                             paper="0.95 (nominal)",
                             note=f"share of {len(part)} runs whose 95% interval "
                                  f"({_method_text(study, method)}) holds the fixed-HMM "
-                                 f"sigma of {study.coverage_fresh_runs} fresh runs a side")
+                                 f"sigma of {study.coverage_fresh_runs} fresh runs a side"
+                                 + source)
 
 
 def _coverage_replicate(study: ToyStudy, ctx: RunContext, r: int) -> dict:
-    """Replication ``r``: {(compared, method): whether its interval holds the sigma}."""
+    """Replication ``r``: {(source term, compared, method): whether its interval holds
+    the sigma}, the in-sample source term's first."""
     prefix = f"coverage/{r}"
     runs = {name: toy_inputs(study, ctx, f"{prefix}/{name}")
             for name in ("system", "system_fresh", *MODELS)}
@@ -267,11 +288,34 @@ def _coverage_replicate(study: ToyStudy, ctx: RunContext, r: int) -> dict:
              for name in ("system", *MODELS)}
     runs = {name: as_runs(toy.simulate(toy.COEFFICIENTS[_process(name)], x))
             for name, x in runs.items()}
-    encoder, symbols = encode(study.encoder, runs, ("system",),
-                              ctx.seed_for(f"{prefix}/encoder"))
-    system = train_hmm(study.hmm, encoder, symbols["system"], ctx.seed_for(f"{prefix}/hmm"),
-                       study.subsequence)
-    hmm, pieces = system.hmm_, {name: system.cut(seqs) for name, seqs in symbols.items()}
+    train, held_out = split_runs(study.n_runs, study.coverage_train_fraction,
+                                 ctx.seed_for(f"{prefix}/held_out_source/split"))
+    source = runs.pop("system")
+    compared = runs
+    fits = {"in_sample": ({"system": source} | compared, "system", "system"),
+            "held_out_source": ({"system/train": [source[i] for i in train],
+                                 "system/held_out": [source[i] for i in held_out]} | compared,
+                                "system/train", "system/held_out")}
+    covered = {}
+    for term, (sets, trained_on, scored_on) in fits.items():
+        # the same codebook and HMM starts for both, so that they differ by their data
+        encoder, symbols = encode(study.encoder, sets, (trained_on,),
+                                  ctx.seed_for(f"{prefix}/encoder"))
+        system = train_hmm(study.hmm, encoder, symbols[trained_on],
+                           ctx.seed_for(f"{prefix}/hmm"), study.subsequence)
+        boot = f"{prefix}/boot" if term == "in_sample" else f"{prefix}/{term}/boot"
+        covered |= {(term, *key): hit for key, hit in
+                    _covers(study, ctx, system, symbols, scored_on, boot).items()}
+    return covered
+
+
+def _covers(study: ToyStudy, ctx: RunContext, system, symbols: dict, source: str,
+            boot: str) -> dict:
+    """{(compared, method): whether the interval of sigma, with ``symbols[source]``'s
+    pieces as the source's term, holds the fixed-HMM sigma of ``system``'s HMM};
+    ``boot`` names the bootstrap's seed streams."""
+    hmm = system.hmm_
+    pieces = {name: system.cut(seqs) for name, seqs in symbols.items()}
     groups = {name: system.origins(seqs) for name, seqs in symbols.items()}
     covered = {}
     for name in ("system_fresh", *MODELS):
@@ -279,11 +323,27 @@ def _coverage_replicate(study: ToyStudy, ctx: RunContext, r: int) -> dict:
             hmm, pieces["endless/system"], pieces[f"endless/{name}"])
         for method in METHODS:
             low, high, _ = bootstrap_similarity(
-                hmm, pieces["system"], pieces[name], n_boot=study.n_boot,
-                random_state=ctx.seed_for(f"{prefix}/boot/{name}"),
-                **_method_arguments(study, method, groups["system"], groups[name]))
+                hmm, pieces[source], pieces[name], n_boot=study.n_boot,
+                random_state=ctx.seed_for(f"{boot}/{name}"),
+                **_method_arguments(study, method, groups[source], groups[name]))
             covered[(name, method)] = low <= target <= high
     return covered
+
+
+def n_train_runs(n_runs: int, train_fraction: float) -> int:
+    """How many of the source's ``n_runs`` runs train the cross-fitted codebook and HMM."""
+    return int(round(n_runs * train_fraction))
+
+
+def split_runs(n_runs: int, train_fraction: float, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """The source's runs that train (``n_train_runs`` of them, drawn at random from
+    ``seed``) and those held out to score the source's term of Eq. 7, each sorted.
+
+    Whole runs, not pieces: consecutive pieces of a run are dependent, so a held-out
+    piece beside a training piece of its run would not be out of sample."""
+    order = np.random.default_rng(seed).permutation(n_runs)
+    n_train = n_train_runs(n_runs, train_fraction)
+    return np.sort(order[:n_train]), np.sort(order[n_train:])
 
 
 def _process(name: str) -> str:
