@@ -13,7 +13,9 @@ movement the wrong way and corrects it.
 
 ``python -m hmmskill.examples OUT_DIR`` writes the files the README's example uses:
 ``demos/``, ``rollouts/``, ``other/`` (CSV at 50 Hz: time, steer, pedal),
-``operations/`` (CSV at 40 Hz: time, x, y, z) and ``labels.csv`` (trajectory, label).
+``operations/`` (CSV at 40 Hz: time, x, y, z), ``labels.csv`` (trajectory, label), and
+``reaches/`` (the reach case, ``REACH_CASE``: 2-D reaches at 50 Hz, demos and seven
+comparison sets whose truth is known).
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ import pandas as pd
 
 from .io.atomic import atomic_path
 from .io.trajectories import save_trajectory
+from .worlds.reaches import ReachGenerator
 
 DEMO_RATE = 50.0  # Hz, paper 000's driving simulator
 OPERATION_RATE = 40.0  # Hz, paper 001's SM^2 recordings
@@ -215,6 +218,38 @@ def write_operations(folder: Path, n_operations: int, n_sluggish: int,
                          "label": np.where(sluggish, "sluggish", "smooth")})
 
 
+#: the reach case: a user's 20 demonstrations of 2-D reaches at 50 Hz, and comparison
+#: sets from the same generator with a new seed, each changed in one way only (or not
+#: at all: ``new_seed``), with the truth of each
+REACH_CASE = {
+    "new_seed": ({}, "indistinguishable"),
+    "bang_bang": ({"profile": "constant_speed"}, "differs"),
+    "slower": ({"tempo": 1.3}, "differs"),
+    "offset_small": ({"offset": 0.1}, "differs"),
+    "noise_x5": ({"noise": 0.05}, "differs"),
+    "offset_large": ({"offset": 0.5}, "differs"),
+    "half_amplitude": ({"amplitude": 0.5}, "differs"),
+}
+REACH_COLUMNS = ("x", "y")
+
+
+def write_reach_case(out: str | Path, seed: int = 0, n_files: int = 20) -> dict[str, Path]:
+    """The reach case under ``out``: ``demos/`` and one folder per ``REACH_CASE`` set,
+    ``n_files`` CSV files each (time, x, y); returns the folder of each set."""
+    out = Path(out)
+    names = ["demos", *REACH_CASE]
+    rngs = dict(zip(names, np.random.default_rng([seed, 1]).spawn(len(names))))
+    folders = {}
+    for name in names:
+        generator = ReachGenerator(**REACH_CASE.get(name, ({}, ""))[0])
+        folders[name] = folder = out / name
+        _clear(folder, "reach")
+        for i, signal in enumerate(generator.sample(n_files, rngs[name])):
+            save_trajectory(folder / f"reach_{i + 1:03d}.csv", signal, REACH_COLUMNS,
+                            time=np.arange(len(signal)) / generator.rate)
+    return folders
+
+
 def write_examples(out: str | Path, seed: int = 0, n_demos: int = 10, n_rollouts: int = 8,
                    n_other: int = 8, seconds: float = 60.0, n_operations: int = 40,
                    n_sluggish: int = 10, policy_weight: float = 0.3) -> dict[str, Path]:
@@ -234,7 +269,9 @@ def write_examples(out: str | Path, seed: int = 0, n_demos: int = 10, n_rollouts
                               rngs["operations"])
     with atomic_path(out / "labels.csv") as tmp:
         labels.to_csv(tmp, index=False)
-    return {name: out / name for name in rngs} | {"labels": out / "labels.csv"}
+    write_reach_case(out / "reaches", seed)
+    return ({name: out / name for name in rngs} | {"labels": out / "labels.csv"}
+            | {"reaches": out / "reaches"})
 
 
 def main(argv: list[str] | None = None) -> None:

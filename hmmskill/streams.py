@@ -51,6 +51,7 @@ PER_COLUMN = ("level", "velocity")
 #: velocity only direction. A level needs the finer codebook: a shift of a fifth of
 #: the spread moves little mass between 16 cells of a column's range.
 DEFAULT_FEATURES = ("level", "speed", "roughness", "wobble")
+DEFAULT_WINDOWS = {"speed": 32, "wobble": 32}
 DEFAULT_LEVELS = {"spectrum": 16, "level": 32, "velocity": 16, "speed": 16,
                   "roughness": 16, "wobble": 16}
 #: added to a mean square before its log, in squared normalized units: a window that
@@ -90,6 +91,10 @@ class StreamEncoder(Estimator):
     ``features`` (a scikit-learn estimator, as ``SymbolEncoder`` is).
 
     Settings: ``window`` and ``hop`` (default window // 2, 50% overlap) in samples;
+    ``windows``: a longer window for some features (feature -> samples, at least
+    ``window``), several resolutions in one encoding: every stream's window starts
+    every ``hop`` samples, a shorter one centred in the longest, so that the streams
+    stay aligned, one symbol each per hop (T = the windows the longest fits);
     ``features`` (a tuple from ``FEATURES``); ``n_levels`` codewords per stream (an int, or a
     mapping from feature to int that names every feature); the
     LBG settings ``tol`` and ``max_iter``; ``max_windows``: at most this many windows,
@@ -105,6 +110,7 @@ class StreamEncoder(Estimator):
 
     window: int = 16
     hop: int | None = None
+    windows: dict = field(default_factory=lambda: dict(DEFAULT_WINDOWS))
     features: tuple = field(default_factory=lambda: DEFAULT_FEATURES)
     n_levels: int | dict = field(default_factory=lambda: dict(DEFAULT_LEVELS))
     tol: float = 1e-3
@@ -123,6 +129,12 @@ class StreamEncoder(Estimator):
                              f"needs 3 samples), got {self.window!r}")
         if self.hop is not None and (not is_int(self.hop) or self.hop < 1):
             raise ValueError(f"hop must be None or an integer >= 1, got {self.hop!r}")
+        windows = dict(self.windows)
+        bad = {f: w for f, w in windows.items()
+               if f not in FEATURES or not is_int(w) or w < self.window}
+        if bad:
+            raise ValueError(f"windows must map features of {FEATURES} to integers >= "
+                             f"window={self.window}, got {bad!r}")
         features = tuple(self.features)
         unknown = [f for f in features if f not in FEATURES]
         if not features or unknown or len(set(features)) != len(features):
@@ -142,14 +154,22 @@ class StreamEncoder(Estimator):
         """The hop in use: ``hop``, or half the window."""
         return self.window // 2 if self.hop is None else self.hop
 
+    @property
+    def longest_window(self) -> int:
+        """The longest window of the features in use: the span of one symbol."""
+        return max(self._window(f) for f in self.features)
+
     def n_windows(self, t: int) -> int:
-        """Symbols from t samples (``spectra.n_windows``)."""
-        return n_windows(t, self.window, self.effective_hop)
+        """Symbols from t samples (``spectra.n_windows`` of the longest window)."""
+        return n_windows(t, self.longest_window, self.effective_hop)
+
+    def _window(self, feature: str) -> int:
+        return dict(self.windows).get(feature, self.window)
 
     def fit(self, X: list[np.ndarray], y=None) -> StreamEncoder:
         """Fit the normalizer and one codebook per stream on trajectories ``X``."""
         self._check_settings()
-        checked = check_trajectories(X, self.window)
+        checked = check_trajectories(X, self.longest_window)
         self.__dict__.pop("codebooks_", None)  # a failed refit leaves it unfitted
         self.n_dims_ = checked[0].shape[1]
         self.normalizer_ = Normalizer().fit(checked)
@@ -177,7 +197,7 @@ class StreamEncoder(Estimator):
         """Each trajectory's (T, R) symbols; all are checked before any is encoded."""
         if not hasattr(self, "codebooks_"):
             raise not_fitted("StreamEncoder is not fitted: call fit(trajectories) first")
-        checked = check_trajectories(X, self.window, self.n_dims_)
+        checked = check_trajectories(X, self.longest_window, self.n_dims_)
         streams = [self._features(checked, f, c) for _, f, c in self._streams()]
         return [np.stack([cb.encode(per[i]) for cb, per in zip(self.codebooks_, streams)],
                          axis=1) for i in range(len(checked))]
@@ -199,7 +219,8 @@ class StreamEncoder(Estimator):
 
     def _features(self, trajectories: list[np.ndarray], feature: str,
                   column: int | None) -> list[np.ndarray]:
-        hop = self.effective_hop
-        out = [window_features(self.normalizer_.transform(x), self.window, hop, feature)
-               for x in trajectories]
+        hop, window, longest = self.effective_hop, self._window(feature), self.longest_window
+        start = (longest - window) // 2  # centred in the longest window
+        out = [window_features(self.normalizer_.transform(x)[start:], window, hop,
+                               feature)[:self.n_windows(len(x))] for x in trajectories]
         return out if column is None else [f[:, column:column + 1] for f in out]

@@ -8,7 +8,13 @@ from dataclasses import dataclass, field
 from typing import Dict, List, Optional
 
 from hmmskill.hmm import DiscreteHMM
-from hmmskill.streams import DEFAULT_FEATURES, DEFAULT_LEVELS, FEATURES, StreamEncoder
+from hmmskill.streams import (
+    DEFAULT_FEATURES,
+    DEFAULT_LEVELS,
+    DEFAULT_WINDOWS,
+    FEATURES,
+    StreamEncoder,
+)
 from hmmskill.two_sample import TwoSampleResult, similarity_test
 
 from .config import EncoderConfig, HMMConfig, require, require_positive
@@ -22,6 +28,7 @@ class StreamEncoderConfig:
 
     window: int = 16
     hop: Optional[int] = None
+    windows: Dict[str, int] = field(default_factory=lambda: dict(DEFAULT_WINDOWS))
     features: List[str] = field(default_factory=lambda: list(DEFAULT_FEATURES))
     n_levels: Dict[str, int] = field(default_factory=lambda: dict(DEFAULT_LEVELS))
     max_windows: int = 50_000
@@ -33,7 +40,8 @@ class StreamEncoderConfig:
             raise ValueError(f"study.test.encoder: {exc}") from exc
 
     def build(self, random_state=None) -> StreamEncoder:
-        return StreamEncoder(window=self.window, hop=self.hop, features=tuple(self.features),
+        return StreamEncoder(window=self.window, hop=self.hop, windows=dict(self.windows),
+                             features=tuple(self.features),
                              n_levels=dict(self.n_levels), max_windows=self.max_windows,
                              random_state=random_state)
 
@@ -63,9 +71,11 @@ class TestConfig:
                 ">= 1, or 0 for whole recordings")
         require_positive("study.test", self, "n_permutations", "n_boot")
 
-    def window(self, paper: EncoderConfig) -> int:
-        """The window in samples of the encoding in use."""
-        return self.encoder.window if self.encoding == "streams" else paper.window
+    def longest_window(self, paper: EncoderConfig) -> int:
+        """The longest window in samples of the encoding in use: a recording's least."""
+        if self.encoding == "paper":
+            return paper.window
+        return max([self.encoder.window, *dict(self.encoder.windows).values()])
 
     def run(self, source: list, other: list, seed: int, paper: EncoderConfig | None = None,
             paper_hmm: HMMConfig | None = None, n_permutations: int | None = None,

@@ -49,7 +49,7 @@ from .._app.config import (
     require,
     require_positive,
 )
-from .._app.run import RunContext
+from .._app.run import InputError, RunContext
 from .._app.symbols import encode, train_hmm
 from .._app.two_sample import TestConfig
 from .data import (
@@ -151,8 +151,12 @@ def run(study: ValidateStudy, ctx: RunContext) -> None:
     test_encoder = study.test.encoder
     sets, window = load_sets(study.data, {SOURCE: study.data.source, **study.data.compare},
                              max(study.encoder.window, test_encoder.window))
-    if study.data.window_seconds is not None:  # both encodings take the window given
+    if study.data.window_seconds is not None:  # both encodings take the window given,
+        scale = window / test_encoder.window  # the test's longer ones in proportion
+        test_encoder.windows = {f: max(window, round(w * scale))
+                                for f, w in test_encoder.windows.items()}
         study.encoder.window = test_encoder.window = window
+    _check_long_enough(sets, study.test.longest_window(study.encoder))
     check_source(study.encoder, sets[SOURCE], "data.source")
     encoder, symbols = encode(study.encoder, {name: [t.data for t in trajectories]
                                               for name, trajectories in sets.items()},
@@ -201,6 +205,17 @@ def run(study: ValidateStudy, ctx: RunContext) -> None:
                     "sigma_heatmap.png")
     ctx.save_figure(_test_figure(tests, sigmas, verdicts, study), "verdicts.png")
     _per_trajectory(study, ctx, source, sets, symbols, encoder.effective_hop)
+
+
+def _check_long_enough(sets, window: int) -> None:
+    """Every recording holds one window of the test's longest (its speed's)."""
+    for name, trajectories in sets.items():
+        short = [t for t in trajectories if len(t) < window]
+        if short:
+            raise InputError(f"{short[0].path}: has {len(short[0])} rows, shorter than the "
+                             f"two-sample test's longest window ({window} samples: "
+                             f"study.test.encoder.windows); lower it, or leave such files "
+                             "out")
 
 
 def content_digest(sequences: list[np.ndarray]) -> str:
@@ -274,7 +289,8 @@ def _tests(study, ctx, sets, content) -> tuple[dict, dict]:
                 source, other, ctx.seed_for(f"test/{content[name]}"), study.encoder,
                 study.hmm, confidence=study.confidence)
             _test_rows(ctx, name, result, columns, study.confidence)
-            verdicts[name] = judge(result, study.data.alpha, blind, columns)
+            verdicts[name] = judge(result, study.data.alpha, blind, columns,
+                                   f"{len(source) // 2} against {len(source) - len(source) // 2}")
         ctx.results.add(f"verdict/{name}", verdicts[name][1], note=VERDICT_RULE)
         log.info("%s: %s", name, verdicts[name][1])
     return tests, verdicts

@@ -24,10 +24,11 @@ def too_few(n: int) -> tuple[str, str]:
 
 
 def judge(result: TwoSampleResult, alpha: float, power: dict[str, tuple[str, float]],
-          word=str) -> tuple[str, str]:
+          word=str, halves: str = "") -> tuple[str, str]:
     """(the figure's short label, the sentence) of a compared set. ``power``: standard
     change -> (its description, the test's measured power against it on this source);
-    ``word``: a stream's name as the report says it."""
+    ``word``: a stream's name as the report says it; ``halves``: the sizes the power
+    was measured at ("5 against 5")."""
     p = result.p_value
     if result.differs(alpha):
         where = [word(s) for s in result.differing_streams(alpha)]
@@ -36,8 +37,9 @@ def judge(result: TwoSampleResult, alpha: float, power: dict[str, tuple[str, flo
                            f"{place}")
     blind = [f"{text} (power {value:.2f})" for text, value in power.values()
              if value < BLIND_POWER]
-    miss = ("; on this source it would miss " + "; ".join(blind)) if blind else (
-        f"; on this source it sees every standard change with power >= {BLIND_POWER:g}"
+    where = f"on this source ({halves} of its recordings)" if halves else "on this source"
+    miss = (f"; {where} it would miss " + "; ".join(blind)) if blind else (
+        f"; {where} it sees every standard change with power >= {BLIND_POWER:g}"
         if power else "")
     return "indistinguishable", (
         f"indistinguishable from the source at alpha {alpha:g} (p = {p:.3g}){miss}")
