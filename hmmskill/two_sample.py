@@ -39,7 +39,7 @@ import pandas as pd
 
 from ._estimator import is_int, is_real
 from .perturbations import PERTURBATIONS
-from .pipeline import cut
+from .pipeline import cut, origins
 
 
 @dataclass(frozen=True)
@@ -161,8 +161,10 @@ def similarity_test(source, other, encoder, hmm, *, subsequence: int = 40,
             model = _clone(hmm, n_symbols=int(size), random_state=_seed(rng))
             model.fit(cut([_stream(q, r) for q in fitting], subsequence, 1),
                       **(fit_params or {}))
-            loglik[j, :, r] = [model.score_many(cut([_stream(q, r)], subsequence, 1)).sum()
-                               for q in held]
+            pieces = [_stream(q, r) for q in held]
+            loglik[j, :, r] = np.bincount(origins(pieces, subsequence, 1),
+                                          model.score_many(cut(pieces, subsequence, 1)),
+                                          minlength=len(held))
     labels = np.repeat([0, 1], [len(test[0]), len(test[1])])
     lengths = np.array([len(q) for q in held], dtype=float)
     d = loglik[0] - loglik[1]
@@ -249,14 +251,16 @@ def _effects(loglik, lengths, labels, n_boot: int, confidence: float, rng) -> pd
 
 
 def power_on_source(source, run_test, *, rate: float | None, perturbations=None,
-                    repeats: int = 10, alpha: float = 0.05,
+                    repeats: int = 10, alpha: float = 0.05, max_half: int | None = None,
                     random_state=None) -> pd.DataFrame:
     """What the test sees on this source: its rejection rate at ``alpha`` against each
     standard change (``hmmskill.perturbations.PERTURBATIONS`` by default) applied to
     held-out source recordings, and on the unchanged ones (``"none"``: the error
     rate).
 
-    Each of ``repeats`` rounds deals the source's recordings at random into two halves,
+    Each of ``repeats`` rounds deals the source's recordings at random into two halves
+    (of at most ``max_half`` recordings each, drawn at random: a large source's power
+    is measured on a sample of it, at a cost that does not grow with it),
     changes the second half (each change sized by the first half, its reference) and
     tests the halves with ``run_test(a, b, seed)`` (a ``TwoSampleResult``). Half the
     source against half is a smaller comparison than the user's, so the power is, if
@@ -277,10 +281,16 @@ def power_on_source(source, run_test, *, rate: float | None, perturbations=None,
         changes.pop("jerky", None)
     rng = np.random.default_rng(random_state)
     rejected = {name: 0 for name in ["none", *changes]}
+    if max_half is not None and (not is_int(max_half) or max_half < MIN_RECORDINGS):
+        raise ValueError(f"max_half must be None or an int >= {MIN_RECORDINGS}, got "
+                         f"{max_half!r}")
+    size = len(source) if max_half is None else min(len(source), 2 * max_half)
     for _ in range(repeats):
-        half = split_parts(len(source), 0.5, rng)
-        a = [x for x, h in zip(source, half) if h]
-        b = [x for x, h in zip(source, half) if not h]
+        drawn = (np.arange(size) if size == len(source)
+                 else rng.permutation(len(source))[:size])
+        half = split_parts(size, 0.5, rng)
+        a = [source[i] for i, h in zip(drawn, half) if h]
+        b = [source[i] for i, h in zip(drawn, half) if not h]
         for name in rejected:
             changed = b if name == "none" else [changes[name](x, rate, rng, a) for x in b]
             rejected[name] += run_test(a, changed, _seed(rng)).differs(alpha)

@@ -16,7 +16,7 @@ from .timing import best_seconds
 OURS = ("numba", "numba_parallel", "numpy")
 REFERENCES = ("hmmlearn", "kmeans")
 #: The groups of timings, in the order they run: ``study.parts`` picks from these.
-PARTS = ("hmm", "kernels", "lbg", "simulators")
+PARTS = ("hmm", "kernels", "lbg", "simulators", "two_sample")
 
 @dataclass
 class BenchmarkStudy:
@@ -45,6 +45,9 @@ class BenchmarkStudy:
     lbg_shift_rounds: int = 3
     lbg_final_tol: float = 1e-4
     parts: list[str] = field(default_factory=lambda: list(PARTS))
+    #: validate's test at [recordings a set, rows each]: the issue's two cases
+    two_sample_sizes: list[list[int]] = field(default_factory=lambda: [[20, 600],
+                                                                       [1000, 4000]])
 
     def __post_init__(self):
         require_positive("study", self, "n_states", "n_symbols", "n_sequences",
@@ -70,6 +73,9 @@ class BenchmarkStudy:
         require(len(self.parts) > 0 and set(self.parts) <= set(PARTS), "study.parts",
                 self.parts, f"a non-empty list from {PARTS}")
         require(self.min_seconds >= 0, "study.min_seconds", self.min_seconds, ">= 0")
+        require(all(len(s) == 2 and s[0] >= 8 and s[1] >= 64 for s in self.two_sample_sizes),
+                "study.two_sample_sizes", self.two_sample_sizes,
+                "a list of [recordings >= 8, rows >= 64] pairs")
 
     def timed(self, fn: Callable[[], object], repeats: int | None = None, **kwargs):
         """``best_seconds`` of ``fn`` with this study's ``repeats`` and ``min_seconds``."""

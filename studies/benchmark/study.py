@@ -15,7 +15,8 @@ with structure (short-time spectra of a switching AR process). The simulators ad
 own timings through ``SIMULATOR_BENCHMARKS``. The ``kernels`` part shows where the
 generated kernels stop paying: for every state count in ``kernel_states``, their
 generation and compile time and their speed against the generic compiled kernels.
-``parts`` picks which of the four groups run (``[lbg]``: the LBG comparison alone).
+The ``two_sample`` part times validate's test at the issue's two sizes.
+``parts`` picks which of the five groups run (``[lbg]``: the LBG comparison alone).
 
 Every time is the best of ``repeats`` calls, or of as many as add up to 0.2 s for short
 ones, after one warm-up call (numba's compile or cache load excluded), in CPU time for
@@ -43,6 +44,7 @@ from .kernels import hmm_benchmarks, kernel_sizes
 from .lbg import lbg_benchmark
 from .schema import BenchmarkStudy
 from .simulators import SIMULATOR_BENCHMARKS
+from .two_sample import two_sample_benchmark
 
 
 def blueprint(study=None) -> rrb.Blueprint:
@@ -61,6 +63,8 @@ def run(study: BenchmarkStudy, ctx: RunContext) -> None:
         timings += lbg_benchmark(study, ctx)
     for bench in SIMULATOR_BENCHMARKS if "simulators" in study.parts else ():
         timings += bench(study, ctx)
+    if "two_sample" in study.parts:
+        timings += two_sample_benchmark(study, ctx)
     ctx.results.add("load_average_1min_end", os.getloadavg()[0], note="at the end")
     for t in timings:
         ctx.results.add(f"{t.task}/{t.impl}_s", t.seconds, note=t.note)

@@ -110,6 +110,7 @@ class ValidateStudy:
     symbols_per_parameter: float = 10.0
     test: TestConfig = field(default_factory=TestConfig)
     power_repeats: int = 10  # rounds of the test's power on the source (0: not measured)
+    power_half: int = 50     # at most this many source recordings a half, in those rounds
     record_trajectories: int = 5
 
     def __post_init__(self):
@@ -117,6 +118,8 @@ class ValidateStudy:
         require_positive("study", self, "n_boot", "symbols_per_parameter")
         require(self.power_repeats >= 0, "study.power_repeats", self.power_repeats,
                 ">= 0 (0: the test's power on the source is not measured)")
+        require(self.power_half >= MIN_RECORDINGS, "study.power_half", self.power_half,
+                f">= {MIN_RECORDINGS} (the test's fewest recordings a set)")
         require(self.subsequence >= 0, "study.subsequence", self.subsequence,
                 ">= 1, or 0 for whole trajectories")
         require(0 < self.confidence < 1, "study.confidence", self.confidence, "in (0, 1)")
@@ -289,8 +292,8 @@ def _tests(study, ctx, sets, content) -> tuple[dict, dict]:
                 source, other, ctx.seed_for(f"test/{content[name]}"), study.encoder,
                 study.hmm, confidence=study.confidence)
             _test_rows(ctx, name, result, columns, study.confidence)
-            verdicts[name] = judge(result, study.data.alpha, blind, columns,
-                                   f"{len(source) // 2} against {len(source) - len(source) // 2}")
+            verdicts[name] = judge(result, study.data.alpha, blind, columns, _halves(
+                len(source), study.power_half))
         ctx.results.add(f"verdict/{name}", verdicts[name][1], note=VERDICT_RULE)
         log.info("%s: %s", name, verdicts[name][1])
     return tests, verdicts
@@ -302,6 +305,11 @@ def _stream_words(columns: list[str]):
         feature, _, column = stream.partition("/")
         return f"{feature} of {columns[int(column)]}" if column else feature
     return word
+
+
+def _halves(n: int, most: int) -> str:
+    """The sizes the test's power on the source was measured at."""
+    return f"{min(n // 2, most)} against {min(n - n // 2, most)}"
 
 
 def _power(study, ctx, source: list, rate) -> pd.DataFrame:
@@ -318,15 +326,16 @@ def _power(study, ctx, source: list, rate) -> pd.DataFrame:
             source, lambda a, b, seed: study.test.run(a, b, seed, study.encoder, study.hmm,
                                                       n_permutations=199),
             rate=rate, repeats=study.power_repeats, alpha=study.data.alpha,
-            random_state=ctx.seed_for("power"))
+            max_half=study.power_half, random_state=ctx.seed_for("power"))
         bar.update()
-    half = len(source) // 2
+    half = min(len(source) // 2, study.power_half)
+    other = min(len(source) - len(source) // 2, study.power_half)
     for change, row in power.iterrows():
         ctx.results.add(f"power/{change}", row.power,
                         note=f"{row.description}: 'differs' at alpha {study.data.alpha:g} "
-                             f"in {row.rejected} of {study.power_repeats} tests of half the "
-                             f"source ({half} or {len(source) - half} recordings) against "
-                             "the other half" + ("" if change == "none" else ", changed"))
+                             f"in {row.rejected} of {study.power_repeats} tests of {half} "
+                             f"source recordings against {other} others"
+                             + ("" if change == "none" else ", changed"))
     return power
 
 

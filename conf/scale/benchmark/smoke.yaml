@@ -9,3 +9,4 @@ lbg_levels: 64
 lbg_repeats: 1
 sim_drive_minutes: 0.5
 sim_operations: 2
+two_sample_sizes: [[8, 200]]
