@@ -12,7 +12,16 @@ modeller could compute then:
 - the offline metrics of imitation learning on the subject's validation drives, rows
   never trained on (``hmmskill.offline``: MSE, MAE, thresholded relative error,
   quantized classification error), and the one-step RMS on the rows it was fitted on
-  (``train_rms``, jittered previous commands included).
+  (``train_rms``, jittered previous commands included);
+- the two-sample test of ``study=validate`` (``hmmskill.two_sample``) of its validation
+  drives against the subject's: its effect, the held-out symmetric sigma over the
+  test's symbol streams (``test_effect``), and its statistic, the largest standardized
+  stream gap (``test_statistic``). The test needs ``MIN_RECORDINGS`` recordings a set,
+  more than the study's validation roads: each road's drive is cut into
+  ``test_pieces`` consecutive pieces (1: whole roads, once there are enough of them).
+  Pieces of one road are not independent recordings: the test's p-value
+  (``candidate/<label>/test_p_value``) is then not exact, and its held-out pieces
+  share roads with the pieces its HMMs were fitted on.
 
 Then it is deployed: it drives a new test road, and its closed-loop fidelity to the
 subject there is the mean, over delta, P and their step differences, of the
@@ -42,9 +51,11 @@ from hmmskill.similarity import (
     stochastic_similarity,
     symmetric_similarity,
 )
+from hmmskill.two_sample import MIN_RECORDINGS
 
 from .._app.config import require, require_list
 from .._app.run import RunContext
+from .._app.two_sample import TestConfig
 from .drives import source_drive, validation_references
 from .models import train_model
 from .settings import DRIVERS, DrivingSettings
@@ -56,7 +67,11 @@ log = logging.getLogger(__name__)
 MEASURES = {"sigma": (1, True), "symmetric": (1, True), "mse": (-1, True),
             "mae": (-1, True), "thresholded_relative_error": (-1, True),
             "quantized_error": (-1, True), "train_rms": (-1, True),
+            "test_effect": (1, True), "test_statistic": (-1, True),
             "sigma_test": (1, False), "symmetric_test": (1, False)}
+#: the two-sample test's measures: ``best_measure`` compares the others (as before they
+#: existed), ``best_measure/with_test`` every measure known before deployment
+TEST_MEASURES = ("test_effect", "test_statistic")
 #: a pick counts as good when its fidelity ranks this high or better among the grid
 TOP_PICKS = 3
 
@@ -76,9 +91,24 @@ class ModelSelectionStudy(DrivingSettings):
     prev_states_grid: List[int] = field(default_factory=lambda: [1, 2, 5, 10])
     hidden_units_grid: List[int] = field(default_factory=lambda: [5, 10, 20, 30])
     offline: OfflineMetricsConfig = field(default_factory=OfflineMetricsConfig)
+    #: validate's two-sample test, its settings validate's defaults
+    test: TestConfig = field(default_factory=TestConfig)
+    #: consecutive pieces each validation road's drive is cut into as the test's
+    #: recordings (1: whole roads, independent, if there are MIN_RECORDINGS of them)
+    test_pieces: int = 4
 
     def __post_init__(self):
         super().__post_init__()
+        require(self.test_pieces >= 1, "study.test_pieces", self.test_pieces, ">= 1")
+        require(self.validation_roads * self.test_pieces >= MIN_RECORDINGS,
+                "study.test_pieces", self.test_pieces,
+                f"enough pieces for {MIN_RECORDINGS} recordings from "
+                f"{self.validation_roads} validation road(s)")
+        piece = self.steps(self.validation_minutes) // self.test_pieces
+        longest = self.test.longest_window(self.encoder)
+        require(piece >= longest, "study.test_pieces", self.test_pieces,
+                f"pieces of at least the test's longest window, {longest} steps (they "
+                f"are {piece} of study.validation_minutes = {self.validation_minutes:g})")
         require_list("study.prev_states_grid", self.prev_states_grid, "sizes >= 0",
                      lambda v: v >= 0)
         require_list("study.hidden_units_grid", self.hidden_units_grid, "sizes >= 1",
@@ -100,6 +130,16 @@ def fidelity_distance(model, reference) -> float:
     signals = lambda d: (d.delta, d.pedal, np.diff(d.delta), np.diff(d.pedal))  # noqa: E731
     return float(np.mean([wasserstein_distance(m, r) / (np.std(r) + 1e-12)
                           for m, r in zip(signals(model), signals(reference))]))
+
+
+def road_recordings(roads, pieces: int) -> list[np.ndarray]:
+    """Each road's (t, 2) commands cut into ``pieces`` consecutive pieces, road by road:
+    the two-sample test's recordings. Pieces of one road are not independent."""
+    recordings = [piece for road in roads for piece in np.array_split(road, pieces)]
+    if len(recordings) < MIN_RECORDINGS:
+        raise ValueError(f"{len(recordings)} recording(s) from {len(roads)} road(s) in "
+                         f"{pieces} piece(s): the test needs {MIN_RECORDINGS}")
+    return recordings
 
 
 def run(study: ModelSelectionStudy, ctx: RunContext) -> None:
@@ -144,6 +184,12 @@ def run(study: ModelSelectionStudy, ctx: RunContext) -> None:
             road_hmms[own], validating_hmm(study, encoder, road_symbols[label],
                                            f"{label}_validation", ctx),
             on_roads[own], on_roads[label])
+        result = study.test.run(road_recordings(validations[own], study.test_pieces),
+                                road_recordings(validations[label], study.test_pieces),
+                                ctx.seed_for(f"test/{label}"))
+        row["test_effect"] = result.symmetric[0]
+        row["test_statistic"] = float(result.streams["z"].max())  # what its p-value ranks
+        row["test_p_value"] = result.p_value
     table = pd.DataFrame(rows)
     rho = agreement(table)
     _report(table, rho, ctx)
@@ -169,7 +215,8 @@ def pick_ranks(table: pd.DataFrame) -> pd.DataFrame:
 
 def _report(table: pd.DataFrame, rho: pd.DataFrame, ctx: RunContext) -> None:
     for row in table.itertuples():
-        for column in (*MEASURES, "fidelity", "speed_ratio", "departures"):
+        for column in (*MEASURES, "fidelity", "speed_ratio", "departures",
+                       "test_p_value"):
             ctx.results.add(f"candidate/{row.label}/{column}", float(getattr(row, column)))
     ranks = pick_ranks(table)
     for name, group in table.groupby("driver"):
@@ -202,25 +249,35 @@ def _report(table: pd.DataFrame, rho: pd.DataFrame, ctx: RunContext) -> None:
     for measure in MEASURES:
         ctx.results.add(f"spearman/{measure}", float(rho[measure].mean()),
                         note="mean over the two drivers of spearman/<driver>/" + measure)
-    before = rho[[m for m, (_, known) in MEASURES.items() if known]].mean()
-    tied = [m for m in before.index if m != before.idxmax() and before[m] == before.max()]
-    ctx.results.add("best_measure", str(before.idxmax()),
-                    note="of the measures known before deployment, the largest mean "
-                         f"Spearman with fidelity ({before.max():+.2f}"
+    known = [m for m, (_, before) in MEASURES.items() if before]
+    _best(ctx, "best_measure", rho[[m for m in known if m not in TEST_MEASURES]].mean(),
+          "of the measures known before deployment")
+    _best(ctx, "best_measure/with_test", rho[known].mean(),
+          "of the measures known before deployment, the two-sample test's included")
+
+
+def _best(ctx: RunContext, quantity: str, means: pd.Series, which: str) -> None:
+    tied = [m for m in means.index if m != means.idxmax() and means[m] == means.max()]
+    ctx.results.add(quantity, str(means.idxmax()),
+                    note=f"{which}, the largest mean Spearman with fidelity "
+                         f"({means.max():+.2f}"
                          + (f"; tied with {', '.join(tied)}" if tied else "") + ")")
 
 
-#: scatter panels beside the Spearman bars: the paper's measure and the field's usual one
-SCATTERED = ("sigma", "symmetric", "mse", "train_rms")
+#: scatter panels beside the Spearman bars: the paper's measure, the test's effect and
+#: the field's usual ones
+SCATTERED = ("sigma", "symmetric", "test_effect", "mse", "train_rms")
 AXIS_LABELS = {"sigma": "sigma of the validation drives (larger: judged closer)",
                "symmetric": "symmetric sigma of the validation drives",
+               "test_effect": "the two-sample test's held-out symmetric sigma",
                "mse": "MSE on the driver's validation drives (held out)",
                "train_rms": "training RMS (on the rows it was fitted on)"}
 
 
 def _figure(table: pd.DataFrame, rho: pd.DataFrame):
-    fig, axes = plt.subplots(len(DRIVERS), 1 + len(SCATTERED), figsize=(17, 7.5),
-                             squeeze=False, gridspec_kw={"width_ratios": [1.6, 1, 1, 1, 1]})
+    fig, axes = plt.subplots(len(DRIVERS), 1 + len(SCATTERED),
+                             figsize=(4.5 + 3.2 * len(SCATTERED), 7.5), squeeze=False,
+                             gridspec_kw={"width_ratios": [1.6] + [1] * len(SCATTERED)})
     ranks = pick_ranks(table)
     for i, (name, group) in enumerate(table.groupby("driver")):
         ax = axes[i, 0]
