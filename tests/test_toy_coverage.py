@@ -103,3 +103,24 @@ def test_train_fraction_must_leave_runs_on_both_sides(fraction):
     with pytest.raises(ValueError, match="study.coverage_train_fraction must be"):
         toy_study.ToyStudy(n_runs=6, coverage_train_fraction=fraction)
     toy_study.ToyStudy(n_runs=6, coverage_train_fraction=0.2)  # 1 of 6 trains: fine
+
+
+def test_the_coverage_table_shows_both_source_terms_from_the_committed_run():
+    """docs/trust_sigma.md's table puts each set's held-out-source row under its
+    in-sample one and counts each term's held-out cells from the rows."""
+    from studies import docs
+    from studies.sigma import page
+
+    frame = page.read(docs.COVERAGE)
+    lines = page.coverage(frame)
+    model2 = [line for line in lines if line.startswith("| model 2 |")]
+    assert [line.split(" | ")[1] for line in model2] == ["in sample", "held out"]
+    held = float(frame.loc["coverage/model2/block/held_out_source/held_out", "reproduced"])
+    assert model2[1].split(" | ")[3].endswith(f"/ {held:.2f}")  # blocks, held out
+    changed = frame.copy()
+    for method in toy_study.METHODS:
+        for name in ("system_fresh", *toy_study.MODELS):
+            changed.loc[f"coverage/{name}/{method}/held_out_source/held_out",
+                        "reproduced"] = "0.95"
+    assert "source term held out, 12 of 12 (range 0.95-0.95)" in page.coverage(changed)[-1]
+    assert lines[-2].startswith("Runs per half:")

@@ -44,6 +44,7 @@ COVERAGE_SETS = {"system_fresh": "the system, fresh run", "model1": "model 1",
                  "model2": "model 2", "model3": "model 3"}
 COVERAGE_METHODS = {"independent": "independent pieces", "block": "blocks",
                     "recording": "whole runs"}
+COVERAGE_SOURCE_TERMS = {"": "in sample", "/held_out_source": "held out"}  # row infix
 CI = re.compile(r"CI \[([-0-9.e+]+), ([-0-9.e+]+)\]")
 
 
@@ -64,20 +65,39 @@ def value(frame: pd.DataFrame, quantity: str) -> float:
 
 
 def coverage(frame: pd.DataFrame) -> list[str]:
-    """The toy's coverage table: development and held-out halves per set and method."""
+    """The toy's coverage table: development and held-out halves per set, source term
+    (``COVERAGE_SOURCE_TERMS``) and method, and per source term how many held-out
+    cells reach the goal."""
     note = frame.loc["coverage/system_fresh/block/held_out", "note"]
     runs_per_half = re.search(r"share of (\d+) runs", note).group(1)
-    rows = [[label, *[" / ".join(f"{value(frame, f'coverage/{name}/{m}/{half}'):.2f}"
-                                 for half in ("development", "held_out"))
-                      for m in COVERAGE_METHODS]]
-            for name, label in COVERAGE_SETS.items()]
-    held = [value(frame, f"coverage/{n}/{m}/held_out") for n in COVERAGE_SETS
-            for m in COVERAGE_METHODS]
-    within = sum(0.90 <= h <= 0.98 for h in held)
-    return [*table(["compared set", *[f"{label}, development / held out"
-                                      for label in COVERAGE_METHODS.values()]], rows), "",
-            f"Runs per half: {runs_per_half}. Held-out cells within the goal of 90-98%: "
-            f"{within} of {len(held)} (range {min(held):.2f}-{max(held):.2f})."]
+    held_note = frame.loc["coverage/system_fresh/block/held_out_source/held_out", "note"]
+    split = re.search(r"on (\d+) of its (\d+) runs, held out of the codebook's and HMM's "
+                      r"training on the other (\d+)", held_note)
+    held_out_runs, n_runs, train_runs = split.groups()
+
+    def row(name: str, method: str, term: str, half: str) -> str:
+        return f"coverage/{name}/{method}{term}/{half}"
+
+    rows = [[label, term_label,
+             *[" / ".join(f"{value(frame, row(name, m, term, half)):.2f}"
+                          for half in ("development", "held_out"))
+               for m in COVERAGE_METHODS]]
+            for name, label in COVERAGE_SETS.items()
+            for term, term_label in COVERAGE_SOURCE_TERMS.items()]
+    goal = []
+    for term, term_label in COVERAGE_SOURCE_TERMS.items():
+        held = [value(frame, row(n, m, term, "held_out")) for n in COVERAGE_SETS
+                for m in COVERAGE_METHODS]
+        within = sum(0.90 <= h <= 0.98 for h in held)
+        goal.append(f"source term {term_label}, {within} of {len(held)} "
+                    f"(range {min(held):.2f}-{max(held):.2f})")
+    return [*table(["compared set", "source term",
+                    *[f"{label}, development / held out"
+                      for label in COVERAGE_METHODS.values()]], rows), "",
+            f"Runs per half: {runs_per_half}. Source term held out: the codebook and HMM "
+            f"trained on {train_runs} of the source's {n_runs} runs, drawn at random in "
+            f"each replication, the source's term on the other {held_out_runs}.",
+            f"Held-out cells within the goal of 90-98%: {'; '.join(goal)}."]
 
 
 def _holds(note: str) -> tuple[int, int]:
