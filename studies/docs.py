@@ -3,8 +3,9 @@ runs so that every number in the docs has a run behind it: the results pages and
 README's findings table from the summary of the paper-scale reproduction, the README's
 measured times from the timing files, the benchmark page's measured half from one
 benchmark run, the trust-sigma page's tables from the sensitivity, measures and
-coverage runs, and the own-data page's example from its runs (``tests/test_docs.py``
-checks the committed pages are what this renders).
+coverage runs, and the own-data page's examples and the README's glimpse of them from
+the runs of ``study=validate`` on the example files and the reach case
+(``tests/test_docs.py`` checks the committed pages are what this renders).
 
 The summary is a sweep's own ``summary.csv`` (``docs/results/reproduction_seeds0-4.csv``)
 and the command and commit that made it (``reproduction_seeds0-4.json`` beside it).
@@ -22,7 +23,8 @@ from hmmskill.io.atomic import write_text
 
 from ._app.markdown import cell, table
 from .benchmark.page import measured
-from .own_data.page import example
+from .own_data.page import readme as own_data_readme
+from .own_data.page import sections as own_data_sections
 from .sigma.page import read, sections
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -40,6 +42,8 @@ TRUST_RUNS = ROOT / "docs" / "results" / "trust_sigma_seeds0-2"
 COVERAGE = ROOT / "docs" / "results" / "toy_coverage_seed0.csv"
 OWN_DATA_PAGE = ROOT / "docs" / "own_data.md"
 EXAMPLE_RUNS = ROOT / "docs" / "results" / "validate_examples_seeds0-4"
+REACH_RUNS = ROOT / "docs" / "results" / "validate_reaches_seeds0-4"
+OWN_BEGIN, OWN_END = "<!-- own-data: begin -->", "<!-- own-data: end -->"
 
 #: the README's findings at a glance: (paper, claim, study, quantity)
 HEADLINES = [
@@ -185,6 +189,7 @@ def render() -> dict[Path, str]:
     out = {ROOT / "docs" / "results" / name: page(title, studies, summary, meta)
            for name, (title, studies) in PAGES.items()}
     readme = _between(README.read_text(), BEGIN, END, findings_table(summary, meta))
+    readme = _between(readme, OWN_BEGIN, OWN_END, own_data_readme(EXAMPLE_RUNS, REACH_RUNS))
     out[README] = _between(readme, TIMES_BEGIN, TIMES_END, times_text())
     out[BENCHMARK_PAGE] = _between(BENCHMARK_PAGE.read_text(), MEASURED_BEGIN, MEASURED_END,
                                    benchmark_text())
@@ -192,9 +197,10 @@ def render() -> dict[Path, str]:
     for name, lines in trust_sections().items():
         trust = _between(trust, f"<!-- {name}: begin -->", f"<!-- {name}: end -->", lines)
     out[TRUST_PAGE] = trust
-    meta = json.loads((EXAMPLE_RUNS / "sweep.json").read_text())
-    out[OWN_DATA_PAGE] = _between(OWN_DATA_PAGE.read_text(), "<!-- example: begin -->",
-                                  "<!-- example: end -->", example(EXAMPLE_RUNS, meta))
+    own = OWN_DATA_PAGE.read_text()
+    for name, lines in own_data_sections(EXAMPLE_RUNS, REACH_RUNS).items():
+        own = _between(own, f"<!-- {name}: begin -->", f"<!-- {name}: end -->", lines)
+    out[OWN_DATA_PAGE] = own
     return out
 
 

@@ -4,10 +4,12 @@ and no document speaks of the project's issues."""
 
 import json
 import re
+import shutil
 from pathlib import Path
 
 import pandas as pd
 
+from hmmskill.examples import REACH_CASE
 from studies import docs
 from studies.benchmark.page import PARTS, measured
 from studies.own_data import page as own_data_page
@@ -91,21 +93,60 @@ def test_the_trust_sigma_tables_read_their_runs():
     assert line.split(" | ")[-1] == "**-0.6 / -0.6 / -0.6 (3)** |"
 
 
-def test_the_own_data_example_reads_its_runs():
-    """The example's table is seed 0's rows, and the verdict counts follow every seed."""
+def _edited(folder: Path, to: Path, seed: int, quantity: str, value: str) -> Path:
+    """A copy of a committed run folder with one cell of one seed's results changed."""
+    shutil.copytree(folder, to)
+    path = to / f"validate_seed{seed}.csv"
+    frame = pd.read_csv(path, keep_default_na=False, dtype=str)
+    assert (frame["quantity"] == quantity).sum() == 1
+    frame.loc[frame["quantity"] == quantity, "value"] = value
+    frame.to_csv(path, index=False)
+    return to
+
+
+def test_the_own_data_examples_read_their_runs(tmp_path):
+    """Seed 0's table, power and verdicts are its rows, the counts over the seeds and the
+    reach case's truth follow every seed, and an edited p-value or verdict in a CSV
+    changes the page and the README's lines."""
     seeds = own_data_page.runs(docs.EXAMPLE_RUNS)
-    assert list(seeds) == [0, 1, 2, 3, 4]
+    reaches = own_data_page.runs(docs.REACH_RUNS)
+    assert list(seeds) == list(reaches) == [0, 1, 2, 3, 4]
     first = seeds[0]
-    policy = float(first.loc["sigma/policy", "value"])
-    assert f"| policy | {policy:.2f} [" in "\n".join(own_data_page.example_table(first))
-    said = own_data_page.verdicts(seeds)
-    usual = first.loc["verdict/other", "value"].split(":")[0]
-    assert f'other: "{usual}" in 4 of 5' in said
-    changed = {s: f.copy() for s, f in seeds.items()}
-    changed[2].loc["verdict/other", "value"] = "indistinguishable from the source: both reach"
-    said = own_data_page.verdicts(changed)
-    assert f'other: "{usual}" in 3 of 5' in said and "it differs from the source in 4 of 5" in said
-    assert '"indistinguishable from the source" in 1 (seed 2' in said
+    p, effect = (float(first.loc[f"{q}/policy", "value"]) for q in ("p_value", "effect"))
+    table = "\n".join(own_data_page.set_table(first))
+    assert f"| policy | {p:.3g} | {effect:.2f} [" in table
+    assert all(first.loc[f"verdict/{n}", "value"] in table for n in ("policy", "other"))
+    power = own_data_page.power_table(first)
+    assert power[4].startswith("| no change (the error rate) |")
+    assert power[4].endswith(f"| {float(first.loc['power/none', 'value']):.2f} |")
+    differs = sum(own_data_page.said(f, "policy") == "differs" for f in seeds.values())
+    assert f'policy: "differs" in {differs} of 5' in own_data_page.verdicts(seeds)
+
+    sections = own_data_page.sections(docs.EXAMPLE_RUNS, docs.REACH_RUNS)
+    right = own_data_page.true_counts(reaches)
+    assert set(right) == set(REACH_CASE)
+    row = [r for r in sections["reaches"] if r.startswith("| new_seed |")][0]
+    assert row.endswith(f"| indistinguishable | {right['new_seed']} of 5 |")
+
+    example = _edited(docs.EXAMPLE_RUNS, tmp_path / "p", 0, "p_value/policy", "0.0421")
+    edited = "\n".join(own_data_page.sections(example, docs.REACH_RUNS)["example"])
+    assert "| policy | 0.0421 |" in edited
+    example = _edited(docs.EXAMPLE_RUNS, tmp_path / "verdict", 2, "verdict/other",
+                      "indistinguishable from the source at alpha 0.05 (p = 0.5)")
+    said = own_data_page.verdicts(own_data_page.runs(example))
+    assert '"indistinguishable" in 1 of 5 (seed 2)' in said
+    reach = _edited(docs.REACH_RUNS, tmp_path / "reach", 3, "verdict/new_seed",
+                    "differs from the source (p = 0.01 <= alpha 0.05)")
+    edited = own_data_page.sections(docs.EXAMPLE_RUNS, reach)["reaches"]
+    row = [r for r in edited if r.startswith("| new_seed |")][0]
+    assert row.endswith(f"| {right['new_seed'] - 1} of 5 |")
+    total = f"{sum(right.values()) - 1} of {5 * len(right)} verdicts are true"
+    assert total in edited[-1]
+    reach = _edited(docs.REACH_RUNS, tmp_path / "readme", 0, "verdict/new_seed",
+                    "indistinguishable (p = 0.777)")
+    readme = own_data_page.readme(docs.EXAMPLE_RUNS, reach)
+    assert "- `new_seed`: indistinguishable (p = 0.777)" in readme
+    assert f"- `policy`: {first.loc['verdict/policy', 'value']}" in readme
 
 
 def test_numbers_read_as_written():
