@@ -199,7 +199,7 @@ def test_renaming_a_comparison_set_changes_none_of_its_numbers(styles, tmp_path)
 
 
 @pytest.mark.parametrize("compare, message", [
-    ({"source_heldout": "x.csv"}, r"names other than 'source' and 'source_heldout'"),
+    ({"source": "x.csv"}, r"names other than 'source' \(rows of their own"),
     ({"a b": "x.csv", "a_b": "y.csv"}, r"'a b' and 'a_b' both become 'a_b'"),
     ({"p/q": "x.csv"}, r"without '/'"),
 ])
@@ -209,8 +209,8 @@ def test_set_names_that_would_collide_are_refused(compare, message):
 
 
 def test_reserved_set_name_is_refused_before_any_work(tmp_path):
-    with pytest.raises((InputError, ValueError), match="source_heldout"):
-        run_inprocess(tmp_path, "validate", "+data.compare.source_heldout=x.csv")
+    with pytest.raises((InputError, ValueError), match="names other than 'source'"):
+        run_inprocess(tmp_path, "validate", "+data.compare.source=x.csv")
     assert_nothing_written(tmp_path)
 
 

@@ -68,7 +68,7 @@ from .verdict import VERDICT_RULE, judge, too_few
 
 log = logging.getLogger(__name__)
 #: set names that results.csv uses for rows of its own
-RESERVED = (SOURCE, "none")
+RESERVED = (SOURCE,)
 
 
 @dataclass
