@@ -9,6 +9,7 @@ import matplotlib
 matplotlib.use("Agg")  # no display on the machines this runs on
 
 import matplotlib.pyplot as plt
+from matplotlib.colors import LogNorm
 import numpy as np
 import pandas as pd
 
@@ -48,11 +49,19 @@ def similarity_heatmap(table: pd.DataFrame, title: str, paper: pd.DataFrame | No
     high) by (row, column), written under our value in its cell."""
     panels = ([("reproduced", table), ("paper", paper)] if paper is not None
               else [("", table)])
-    fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.8),
-                             squeeze=False)
+    rows, columns = table.shape
+    fig, axes = plt.subplots(1, len(panels), squeeze=False, figsize=(
+        max(4.2, 0.95 * columns + 1.8) * len(panels), max(3.8, 0.55 * rows + 1.8)))
+    # one log scale for every panel, wide enough for every real value (sigma runs from
+    # near 0 to above 1: a linear scale clipped at 1.2 flattened a 2.15 to the top)
+    every = np.concatenate([d.to_numpy(dtype=float).ravel() for _, d in panels])
+    positive = every[np.isfinite(every) & (every > 0)]
+    low = min(positive.min(), 0.5) if positive.size else 0.5
+    high = max(positive.max(), 1.5) if positive.size else 1.5
+    norm = LogNorm(vmin=low, vmax=high)
     for ax, (label, data) in zip(axes[0], panels):
         values = data.to_numpy(dtype=float)
-        im = ax.imshow(np.clip(values, 0, 1.2), cmap="viridis", vmin=0, vmax=1.2)
+        im = ax.imshow(np.clip(values, low, high), cmap="viridis", norm=norm)
         ax.set_xticks(range(data.shape[1]), list(data.columns), rotation=30, ha="right")
         ax.set_xlabel("HMM trained on")
         ax.set_yticks(range(data.shape[0]), list(data.index))
@@ -62,9 +71,9 @@ def similarity_heatmap(table: pd.DataFrame, title: str, paper: pd.DataFrame | No
             if interval is not None and data is table:
                 text += f"\n[{interval[0]:.2f}, {interval[1]:.2f}]"
             ax.text(j, i, text, ha="center", va="center", fontsize=8 if intervals else 10,
-                    color="black" if v > 0.6 else "white")
+                    color="black" if norm(max(v, low)) > 0.5 else "white")
         ax.set_title(label)
-    fig.colorbar(im, ax=axes[0].tolist(), shrink=0.8, label="sigma")
+    fig.colorbar(im, ax=axes[0].tolist(), shrink=0.8, label="sigma (log scale)")
     fig.suptitle(title)
     return fig
 
