@@ -298,8 +298,12 @@ def test_top_level_exports_and_no_name_shadows_a_submodule():
 
     import hmmskill.similarity
 
-    assert hmmskill.__all__ == ["DiscreteHMM", "SymbolEncoder", "stochastic_similarity",
-                                "symmetric_similarity"]
+    import hmmskill.two_sample
+
+    assert set(hmmskill.__all__) == {"DiscreteHMM", "StreamEncoder", "SymbolEncoder",
+                                     "similarity_test", "stochastic_similarity",
+                                     "symmetric_similarity"}
+    assert hmmskill.similarity_test is hmmskill.two_sample.similarity_test
     assert stochastic_similarity is hmmskill.similarity.stochastic_similarity
     assert symmetric_similarity is hmmskill.similarity.symmetric_similarity
     seqs = data()
