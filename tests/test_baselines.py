@@ -1,7 +1,6 @@
 """The non-HMM two-sample tests: what each recording feature means, calibration on
 null data, power on obvious changes, determinism, and input errors."""
 
-import time
 
 import numpy as np
 import pytest
@@ -269,14 +268,3 @@ def test_feature_input_errors():
 
 
 # --- speed ------------------------------------------------------------------------------
-
-def test_time_of_each_test_20_vs_20(compiled):
-    """Printed, not asserted (run with -s): 20 vs 20 recordings of 600 x 2 at each
-    test's default number of permutations."""
-    rng = np.random.default_rng(10)
-    source, other = ar1(rng, 20, t=600), ar1(rng, 20, t=600)
-    for name, test in TESTS.items():
-        start = time.perf_counter()
-        result = test(source, other, 50, random_state=0)
-        print(f"{name}: {time.perf_counter() - start:.3f} s for "
-              f"{result.n_permutations} permutations")
