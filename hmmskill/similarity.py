@@ -14,6 +14,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 import pandas as pd
+from scipy.stats import norm, t
 
 from ._estimator import is_int
 from .hmm import DiscreteHMM
@@ -79,7 +80,7 @@ def similarity_matrix(
     return table
 
 
-def _default_block(n_units: int) -> int:
+def default_block(n_units: int) -> int:
     """``round(n ** (1/3))``, at least 1: the order of the block length that makes the
     moving-block bootstrap's error in a variance smallest (Hall, Horowitz and Jing 1995)."""
     return max(1, round(n_units ** (1 / 3)))
@@ -134,7 +135,7 @@ def bootstrap_log_per_symbol(
         loglik, lengths = np.bincount(labels, loglik), np.bincount(labels, lengths)
     n = len(loglik)
     if block is None:
-        block = 1 if groups is not None else _default_block(n)
+        block = 1 if groups is not None else default_block(n)
     block = min(block, n)
     rng = np.random.default_rng(random_state)
     starts = rng.integers(0, n - block + 1, size=(n_boot, -(-n // block)))
@@ -218,6 +219,25 @@ def bootstrap_symmetric_similarity(
     alpha = (1 - confidence) / 2
     low, high = np.quantile(replicates, [alpha, 1 - alpha])
     return float(low), float(high), replicates
+
+
+def expanded_interval(replicates: np.ndarray, confidence: float,
+                      n_units: int) -> tuple[float, float]:
+    """The expanded percentile interval of bootstrap ``replicates`` drawn from
+    ``n_units`` resampled units (Hesterberg 2015): the quantiles at the level whose
+    normal deviate is ``sqrt(n / (n - 1)) t_{n-1}`` rather than ``z``, so that the
+    percentile interval's narrowness with few units (its variance is ``(n - 1) / n``
+    of the sample's, and its tails are normal) is undone; with many units it is the
+    percentile interval."""
+    if not 0 < confidence < 1:
+        raise ValueError(f"confidence must be in (0, 1), got {confidence!r}")
+    if not is_int(n_units) or n_units < 2:
+        raise ValueError(f"n_units must be an int >= 2, got {n_units!r}")
+    tail = (1 - confidence) / 2
+    deviate = np.sqrt(n_units / (n_units - 1)) * t.ppf(1 - tail, n_units - 1)
+    level = norm.sf(deviate)
+    low, high = np.quantile(np.asarray(replicates, dtype=float), [level, 1 - level])
+    return float(low), float(high)
 
 
 def split_subsequences(

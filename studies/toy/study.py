@@ -20,6 +20,8 @@ from hmmskill.io.progress import progress
 from hmmskill.io.recording import bar_view, series_view
 from hmmskill.monitor import subsequence_scores
 from hmmskill.similarity import (
+    default_block,
+    expanded_interval,
     bootstrap_similarity,
     bootstrap_symmetric_similarity,
     stochastic_similarity,
@@ -305,15 +307,18 @@ def _coverage_replicate(study: ToyStudy, ctx: RunContext, r: int) -> dict:
                            ctx.seed_for(f"{prefix}/hmm"), study.subsequence)
         boot = f"{prefix}/boot" if term == "in_sample" else f"{prefix}/{term}/boot"
         covered |= {(term, *key): hit for key, hit in
-                    _covers(study, ctx, system, symbols, scored_on, boot).items()}
+                    _covers(study, ctx, system, symbols, scored_on, boot,
+                            expanded=term != "in_sample").items()}
     return covered
 
 
 def _covers(study: ToyStudy, ctx: RunContext, system, symbols: dict, source: str,
-            boot: str) -> dict:
+            boot: str, expanded: bool = False) -> dict:
     """{(compared, method): whether the interval of sigma, with ``symbols[source]``'s
     pieces as the source's term, holds the fixed-HMM sigma of ``system``'s HMM};
-    ``boot`` names the bootstrap's seed streams."""
+    ``boot`` names the bootstrap's seed streams. ``expanded``: also each interval
+    expanded for its few units (``similarity.expanded_interval``, the same replicates),
+    as method ``<method>/expanded``."""
     hmm = system.hmm_
     pieces = {name: system.cut(seqs) for name, seqs in symbols.items()}
     groups = {name: system.origins(seqs) for name, seqs in symbols.items()}
@@ -322,12 +327,26 @@ def _covers(study: ToyStudy, ctx: RunContext, system, symbols: dict, source: str
         target = 1.0 if name == "system_fresh" else stochastic_similarity(
             hmm, pieces["endless/system"], pieces[f"endless/{name}"])
         for method in METHODS:
-            low, high, _ = bootstrap_similarity(
+            low, high, replicates = bootstrap_similarity(
                 hmm, pieces[source], pieces[name], n_boot=study.n_boot,
                 random_state=ctx.seed_for(f"{boot}/{name}"),
                 **_method_arguments(study, method, groups[source], groups[name]))
             covered[(name, method)] = low <= target <= high
+            if expanded:
+                units = min(_units(study, method, pieces[n], groups[n])
+                            for n in (source, name))
+                low, high = expanded_interval(replicates, 0.95, units)
+                covered[(name, f"{method}/expanded")] = low <= target <= high
     return covered
+
+
+def _units(study: ToyStudy, method: str, pieces: list, groups: np.ndarray) -> int:
+    """How many units a set's bootstrap resamples: pieces, blocks of them, or runs."""
+    if method == "recording":
+        return len(np.unique(groups))
+    block = 1 if method == "independent" else (
+        study.bootstrap_block or default_block(len(pieces)))
+    return -(-len(pieces) // block)
 
 
 def n_train_runs(n_runs: int, train_fraction: float) -> int:
@@ -361,6 +380,8 @@ def _method_arguments(study: ToyStudy, method: str, source_groups, other_groups)
 
 
 def _method_text(study: ToyStudy, method: str) -> str:
+    method, _, expanded = method.partition("/")
     return {"independent": "subsequences independent",
             "block": f"blocks of {block_text(study.bootstrap_block)} subsequences",
-            "recording": "whole runs resampled"}[method]
+            "recording": "whole runs resampled"}[method] + (
+        ", expanded for its few units" if expanded else "")
