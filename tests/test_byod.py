@@ -172,7 +172,7 @@ def test_validate_readme_command_sigma_near_one_for_the_same_hmm(styles):
         r["sigma/policy/ci_high"])
     assert float(r["symmetric/policy"]) > 0.7
     assert float(r["symmetric/other"]) < 0.5 * float(r["symmetric/policy"])
-    assert float(r["p_value/other"]) == pytest.approx(test_by_hand(styles, "other"))
+    assert float(r["p_value/other"]) == pytest.approx(p_value_by_hand(styles, "other"))
     for form in ("sigma", "symmetric", "effect", "heldout_sigma"):  # each with its interval
         for name in ("policy", "other"):
             assert float(r[f"{form}/{name}/ci_low"]) <= float(r[f"{form}/{name}"]) <= float(
@@ -253,7 +253,7 @@ def test_window_seconds_is_the_window_at_the_source_rate(styles, tmp_path):
                       "data.time_column=null")
 
 
-def test_by_hand(styles: Path, name: str) -> float:
+def p_value_by_hand(styles: Path, name: str) -> float:
     """p_value/NAME of the README's validate command from the library's parts: the
     test of the study's settings, seeded as the study seeds it."""
     from studies.own_data.validate import content_digest
