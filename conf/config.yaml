@@ -25,11 +25,12 @@ hydra:
         model_selection  paper 000, section 5: does sigma pick the architecture that drives best?
         sensitivity      paper 000's open choices: sigma against states, levels, window, data
         measures         sigma beside simpler measures on processes of known distance
+        calibration      validate's test and its rivals: error rate and power, six families
         sm2_cartesian    paper 001, experiment 1: 100 ORU exchanges ranked by a 1-D HMM on Z
         sm2_joint        paper 001, experiment 2: the same, a 7-stream HMM on the joint angles
         sm2_velocity     paper 001, experiment 3: the same, a 1-D HMM on Z velocity
         benchmark        kernels against hmmlearn, LBG against KMeans, simulator speed
-        validate         paper 000 on your files: sigma of your rollouts against your demos
+        validate         paper 000 on your files: a two-sample test of your rollouts against your demos
         rank             paper 001 on your files: your recorded operations ranked by score
 
       == Scale ==

@@ -87,11 +87,13 @@ def test_held_out_source_term_scores_no_training_run_and_rows_sit_beside_old(mon
 
     rows = ctx.results.to_frame().set_index("quantity")
     old = [q for q in rows.index if "held_out_source" not in q]
-    new = [q for q in rows.index if "/held_out_source/" in q]
-    assert len(old) == len(new) == per_fit * 2
+    new = [q for q in rows.index if "/held_out_source/" in q and "/expanded/" not in q]
+    expanded = [q for q in rows.index if "/expanded/held_out_source/" in q]
+    assert len(old) == len(new) == len(expanded) == per_fit * 2
     for quantity in old:
         name, method, half = quantity.split("/")[1:]
         assert f"coverage/{name}/{method}/held_out_source/{half}" in new
+        assert f"coverage/{name}/{method}/expanded/held_out_source/{half}" in expanded
     assert list(rows.index[:len(old)]) == old  # the old rows first, as before
     values = rows.loc[new, "reproduced"].astype(float)
     assert ((values >= 0) & (values <= 1)).all()
@@ -106,15 +108,16 @@ def test_train_fraction_must_leave_runs_on_both_sides(fraction):
 
 
 def test_the_coverage_table_shows_both_source_terms_from_the_committed_run():
-    """docs/trust_sigma.md's table puts each set's held-out-source row under its
-    in-sample one and counts each term's held-out cells from the rows."""
+    """docs/trust_sigma.md's table puts each set's held-out-source rows (percentile and
+    expanded) under its in-sample one and counts each term's held-out cells."""
     from studies import docs
     from studies.sigma import page
 
     frame = page.read(docs.COVERAGE)
     lines = page.coverage(frame)
     model2 = [line for line in lines if line.startswith("| model 2 |")]
-    assert [line.split(" | ")[1] for line in model2] == ["in sample", "held out"]
+    assert [line.split(" | ")[1] for line in model2] == ["in sample", "held out",
+                                                          "held out, expanded interval"]
     held = float(frame.loc["coverage/model2/block/held_out_source/held_out", "reproduced"])
     assert model2[1].split(" | ")[3].endswith(f"/ {held:.2f}")  # blocks, held out
     changed = frame.copy()

@@ -44,7 +44,8 @@ COVERAGE_SETS = {"system_fresh": "the system, fresh run", "model1": "model 1",
                  "model2": "model 2", "model3": "model 3"}
 COVERAGE_METHODS = {"independent": "independent pieces", "block": "blocks",
                     "recording": "whole runs"}
-COVERAGE_SOURCE_TERMS = {"": "in sample", "/held_out_source": "held out"}  # row infix
+COVERAGE_SOURCE_TERMS = {"": "in sample", "/held_out_source": "held out",  # row infix
+                         "/expanded/held_out_source": "held out, expanded interval"}
 CI = re.compile(r"CI \[([-0-9.e+]+), ([-0-9.e+]+)\]")
 
 
