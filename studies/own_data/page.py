@@ -144,6 +144,16 @@ def _made(folder: Path) -> str:
             f"{meta['date']}; every run in `docs/results/{folder.name}/`")
 
 
+def times(path: Path) -> list[str]:
+    """How long validate takes, from the committed timings (``validate_times.csv``)."""
+    frame = pd.read_csv(path)
+    return [f"Measured on 2 cores (`docs/results/{path.name}`, at "
+            f"{', '.join(dict.fromkeys(frame['commit']))}):", "",
+            *table(["case", "wall clock", "peak memory", "load average before"],
+                   [[r.case, f"{r.wall_s:.0f} s", f"{r.peak_rss_mib:.0f} MiB",
+                     f"{r.load_average_before:g}"] for r in frame.itertuples()])]
+
+
 def sections(example_runs: Path, reach_runs: Path) -> dict[str, list[str]]:
     """The page's generated blocks: {marker name: lines}."""
     example, reaches = runs(example_runs), runs(reach_runs)
@@ -156,7 +166,8 @@ def sections(example_runs: Path, reach_runs: Path) -> dict[str, list[str]]:
                     *set_table(first), "", *power_table(first), "", verdicts(example)],
         "reaches": [f"On the reach case (seed {next(iter(reaches))}; "
                     f"{_made(reach_runs)}):", "", *set_table(reach, columns), "",
-                    *power_table(reach), "", _true_total(reaches) + "."]}
+                    *power_table(reach), "", _true_total(reaches) + "."],
+        "validate-times": times(example_runs.parent / "validate_times.csv")}
 
 
 def readme(example_runs: Path, reach_runs: Path) -> list[str]:
