@@ -25,6 +25,7 @@ from ._app.markdown import cell, table
 from .benchmark.page import measured
 from .own_data.page import readme as own_data_readme
 from .own_data.page import sections as own_data_sections
+from .sigma.calibration_page import calibration, calibration_line
 from .sigma.page import read, sections
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -40,6 +41,9 @@ MEASURED_BEGIN, MEASURED_END = "<!-- measured: begin -->", "<!-- measured: end -
 TRUST_PAGE = ROOT / "docs" / "trust_sigma.md"
 TRUST_RUNS = ROOT / "docs" / "results" / "trust_sigma_seeds0-2"
 COVERAGE = ROOT / "docs" / "results" / "toy_coverage_seed0.csv"
+CALIBRATION_RUNS = ROOT / "docs" / "results" / "calibration_seed0"
+VALIDATE_TIMES = ROOT / "docs" / "results" / "validate_times.csv"
+CALIBRATION_MORE = ROOT / "docs" / "results" / "calibration_examples_600"
 OWN_DATA_PAGE = ROOT / "docs" / "own_data.md"
 EXAMPLE_RUNS = ROOT / "docs" / "results" / "validate_examples_seeds0-4"
 REACH_RUNS = ROOT / "docs" / "results" / "validate_reaches_seeds0-4"
@@ -189,7 +193,8 @@ def render() -> dict[Path, str]:
     out = {ROOT / "docs" / "results" / name: page(title, studies, summary, meta)
            for name, (title, studies) in PAGES.items()}
     readme = _between(README.read_text(), BEGIN, END, findings_table(summary, meta))
-    readme = _between(readme, OWN_BEGIN, OWN_END, own_data_readme(EXAMPLE_RUNS, REACH_RUNS))
+    readme = _between(readme, OWN_BEGIN, OWN_END, [
+        *own_data_readme(EXAMPLE_RUNS, REACH_RUNS), "", calibration_line(CALIBRATION_RUNS)])
     out[README] = _between(readme, TIMES_BEGIN, TIMES_END, times_text())
     out[BENCHMARK_PAGE] = _between(BENCHMARK_PAGE.read_text(), MEASURED_BEGIN, MEASURED_END,
                                    benchmark_text())
@@ -198,7 +203,7 @@ def render() -> dict[Path, str]:
         trust = _between(trust, f"<!-- {name}: begin -->", f"<!-- {name}: end -->", lines)
     out[TRUST_PAGE] = trust
     own = OWN_DATA_PAGE.read_text()
-    for name, lines in own_data_sections(EXAMPLE_RUNS, REACH_RUNS).items():
+    for name, lines in own_data_sections(EXAMPLE_RUNS, REACH_RUNS, VALIDATE_TIMES).items():
         own = _between(own, f"<!-- {name}: begin -->", f"<!-- {name}: end -->", lines)
     out[OWN_DATA_PAGE] = own
     return out
@@ -207,7 +212,10 @@ def render() -> dict[Path, str]:
 def trust_sections() -> dict[str, list[str]]:
     """The trust-sigma page's measured sections, from the committed runs."""
     meta = json.loads((TRUST_RUNS / "sweep.json").read_text())
-    return sections(read(COVERAGE), TRUST_RUNS, meta)
+    calibrated = json.loads((CALIBRATION_RUNS / "sweep.json").read_text())
+    return {**sections(read(COVERAGE), TRUST_RUNS, meta),
+            "calibration": calibration(CALIBRATION_RUNS, calibrated,
+                                       CALIBRATION_MORE / "results.csv")}
 
 
 def benchmark_text() -> list[str]:

@@ -79,3 +79,31 @@ def test_the_two_sets_of_a_comparison_never_share_a_recording(monkeypatch):
     assert len(nulls) == 5 and len(rows) == 5 + 7  # 7 standard changes, one each
     for a, b in seen[:5]:
         assert len(set(a)) == 4 and len(set(b)) == 4 and not set(a) & set(b)
+
+
+def test_the_trust_page_tables_follow_the_committed_runs(tmp_path):
+    """The calibration tables are the committed rows: an edited share changes its cell
+    and the summary's counts."""
+    import json
+    import shutil
+
+    from studies import docs
+    from studies.sigma.calibration_page import calibration
+
+    folder = tmp_path / docs.CALIBRATION_RUNS.name
+    shutil.copytree(docs.CALIBRATION_RUNS, folder)
+    meta = json.loads((folder / "sweep.json").read_text())
+    before = calibration(folder, meta)
+    path = folder / "reaches" / "results.csv"
+    frame = pd.read_csv(path, keep_default_na=False, dtype=str)
+    row = frame["quantity"] == "power/reaches/jerky/hmm"
+    old = float(frame.loc[row, "reproduced"].item())
+    frame.loc[row, "reproduced"] = "0.5"
+    frame.to_csv(path, index=False)
+    after = calibration(folder, meta)
+    cell = [line for line in after if line.startswith("| reaches | jerky |")][0]
+    assert cell.split(" | ")[2].startswith("0.50 [")
+    assert [line for line in before if line.startswith("| reaches | jerky |")][0].split(
+        " | ")[2].startswith(f"{old:.2f} [")
+    count = lambda lines: int(lines[-1].split("power >= 0.9 in ")[1].split(" of")[0])  # noqa: E731
+    assert count(after) == count(before) - (old >= 0.9)

@@ -154,8 +154,10 @@ def times(path: Path) -> list[str]:
                      f"{r.load_average_before:g}"] for r in frame.itertuples()])]
 
 
-def sections(example_runs: Path, reach_runs: Path) -> dict[str, list[str]]:
-    """The page's generated blocks: {marker name: lines}."""
+def sections(example_runs: Path, reach_runs: Path,
+             timings: Path | None = None) -> dict[str, list[str]]:
+    """The page's generated blocks: {marker name: lines} (``timings``: the committed
+    ``validate_times.csv``, for the block of validate's times)."""
     example, reaches = runs(example_runs), runs(reach_runs)
     (seed, first), reach = next(iter(example.items())), next(iter(reaches.values()))
     columns = {"truth": {n: REACH_CASE[n][1] for n in compared_sets(reach)},
@@ -167,7 +169,7 @@ def sections(example_runs: Path, reach_runs: Path) -> dict[str, list[str]]:
         "reaches": [f"On the reach case (seed {next(iter(reaches))}; "
                     f"{_made(reach_runs)}):", "", *set_table(reach, columns), "",
                     *power_table(reach), "", _true_total(reaches) + "."],
-        "validate-times": times(example_runs.parent / "validate_times.csv")}
+        **({"validate-times": times(timings)} if timings is not None else {})}
 
 
 def readme(example_runs: Path, reach_runs: Path) -> list[str]:

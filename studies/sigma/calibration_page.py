@@ -85,7 +85,23 @@ def summary(rows: pd.DataFrame, band=(0.02, 0.08), goal: float = 0.9) -> str:
     return "; ".join(parts) + "."
 
 
-def calibration(folder: Path, meta: dict) -> list[str]:
+def extended(path: Path) -> str:
+    """The sentence on a family's null comparisons extended (the same draws, more of
+    them): each test's rate with its interval."""
+    frame = pd.read_csv(path, keep_default_na=False, dtype=str).set_index("quantity")
+    parts = []
+    for quantity, row in frame.iterrows():
+        if quantity.startswith("error_rate/") and not quantity.endswith(("ci_low", "ci_high")):
+            _, family, test = quantity.split("/")
+            parts.append(f"{TEST_NAMES.get(test, test)} {row['note'].split(' comparisons')[0]}"
+                         f" ({float(row[VALUE]):.3f} [{float(frame.loc[quantity + '/ci_low', VALUE]):.3f}, "
+                         f"{float(frame.loc[quantity + '/ci_high', VALUE]):.3f}])")
+    return (f"The {family} family's null comparisons extended to more draws (the first "
+            f"200 are the table's; `docs/results/{path.parent.name}/`): "
+            + "; ".join(parts) + ".")
+
+
+def calibration(folder: Path, meta: dict, more: Path | None = None) -> list[str]:
     rows = read(folder)
     return [f"`{meta['command']}` at {meta['commit']} on {meta['date']} "
             f"({meta['time']}; every run in `docs/results/{folder.name}/`). "
@@ -93,4 +109,21 @@ def calibration(folder: Path, meta: dict) -> list[str]:
             "False \"differs\" at alpha 0.05 (two disjoint sets of one process):", "",
             *error_table(rows), "",
             "Power at alpha 0.05 (the second set changed):", "",
-            *power_table(rows), "", summary(rows)]
+            *power_table(rows), "", summary(rows),
+            *(["", extended(more)] if more is not None and more.exists() else [])]
+
+
+def calibration_line(folder: Path, band=(0.02, 0.08), goal: float = 0.9) -> str:
+    """The README's sentence on the test's measured error rate and power."""
+    rows = read(folder)
+    mine = rows[rows["test"] == "hmm"]
+    null, power = mine[mine["change"] == "none"], mine[mine["change"] != "none"]
+    weak = power[power["share"] < goal]
+    return (f"Measured by `study=calibration` on {len(null)} families of recordings "
+            f"(`docs/trust_sigma.md`): the test's false \"differs\" rate at alpha 0.05 is "
+            f"{null['share'].min():.2f}-{null['share'].max():.2f} (within {band[0]:g}-"
+            f"{band[1]:g} in {null['share'].between(*band).sum()} of {len(null)}); its "
+            f"power at 20 against 20 recordings is >= {goal:g} against {len(power) - len(weak)}"
+            f" of {len(power)} (family, change) cases"
+            + (f", below it against {', '.join(f'{r.change} ({r.family}, {r.share:.2f})' for r in weak.itertuples())}"
+               if len(weak) else "") + ".")
