@@ -229,15 +229,19 @@ def expanded_interval(replicates: np.ndarray, confidence: float,
     percentile interval's narrowness with few units (its variance is ``(n - 1) / n``
     of the sample's, and its tails are normal) is undone; with many units it is the
     percentile interval."""
+    level = expanded_level(confidence, n_units)
+    low, high = np.quantile(np.asarray(replicates, dtype=float), [level, 1 - level])
+    return float(low), float(high)
+
+
+def expanded_level(confidence: float, n_units: int) -> float:
+    """The lower quantile level of ``expanded_interval`` (the upper is one less it)."""
     if not 0 < confidence < 1:
         raise ValueError(f"confidence must be in (0, 1), got {confidence!r}")
     if not is_int(n_units) or n_units < 2:
         raise ValueError(f"n_units must be an int >= 2, got {n_units!r}")
     tail = (1 - confidence) / 2
-    deviate = np.sqrt(n_units / (n_units - 1)) * t.ppf(1 - tail, n_units - 1)
-    level = norm.sf(deviate)
-    low, high = np.quantile(np.asarray(replicates, dtype=float), [level, 1 - level])
-    return float(low), float(high)
+    return float(norm.sf(np.sqrt(n_units / (n_units - 1)) * t.ppf(1 - tail, n_units - 1)))
 
 
 def split_subsequences(

@@ -40,6 +40,7 @@ import pandas as pd
 from ._estimator import is_int, is_real
 from .perturbations import PERTURBATIONS
 from .pipeline import cut, origins
+from .similarity import expanded_level
 
 
 @dataclass(frozen=True)
@@ -51,7 +52,7 @@ class TwoSampleResult:
     symbol stream (the encoder's ``stream_names_``, or ``"symbols"``): its gap
     (``statistic``), standardized gap (``z``), its own permutation p-value
     (``p_value``, uncorrected: where the sets differ, not the test), and its two
-    held-out sigmas with percentile bootstrap intervals over whole test recordings
+    held-out sigmas with expanded percentile bootstrap intervals over whole test recordings
     (``symmetric``, ``symmetric_low``, ``symmetric_high``; ``sigma``, Eq. 7: V's test
     recordings against U's under U's HMM, ``sigma_low``, ``sigma_high``). ``scores``:
     one row per recording: set, index, part ("train" fitted the HMMs, "test" was
@@ -228,8 +229,9 @@ def _permuted(labels: np.ndarray, n: int, rng) -> np.ndarray:
 
 
 def _effects(loglik, lengths, labels, n_boot: int, confidence: float, rng) -> pd.DataFrame:
-    """Per stream, the held-out symmetric sigma and Eq. 7's sigma, each with a
-    percentile interval from resampling each set's test recordings whole."""
+    """Per stream, the held-out symmetric sigma and Eq. 7's sigma, each with an
+    expanded percentile interval (``similarity.expanded_interval``) from resampling
+    each set's test recordings whole."""
     sides = []
     for j in (0, 1):
         members = np.flatnonzero(labels == j)
@@ -242,10 +244,12 @@ def _effects(loglik, lengths, labels, n_boot: int, confidence: float, rng) -> pd
 
     log_symmetric = 0.5 * (pooled(1, 0) - pooled(0, 0) + pooled(0, 1) - pooled(1, 1))
     log_sigma = pooled(0, 1) - pooled(0, 0)
-    alpha = (1 - confidence) / 2
+    # the expanded percentile interval: with a dozen recordings a side the plain one is
+    # too narrow (the toy's coverage study measured it: docs/trust_sigma.md)
+    level = expanded_level(confidence, int(min(np.bincount(labels))))
     out = {}
     for name, values in (("symmetric", np.exp(log_symmetric)), ("sigma", np.exp(log_sigma))):
-        low, high = np.quantile(values[1:], [alpha, 1 - alpha], axis=0)
+        low, high = np.quantile(values[1:], [level, 1 - level], axis=0)
         out[name], out[f"{name}_low"], out[f"{name}_high"] = values[0], low, high
     return pd.DataFrame(out)
 

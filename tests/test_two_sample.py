@@ -472,3 +472,22 @@ def test_power_on_source_rejects_bad_input(source):
     with pytest.raises(ValueError, match="alpha"):
         power_on_source(source, fake, rate=RATE, alpha=1.5)
     assert fake.calls == []
+
+
+def test_the_expanded_interval_widens_for_few_units_and_not_for_many():
+    """Hesterberg's expanded percentile: the level whose normal deviate is
+    sqrt(n / (n - 1)) t_{n-1}; about the plain 0.025 for many units."""
+    from scipy.stats import norm, t
+
+    from hmmskill.similarity import expanded_interval, expanded_level
+
+    assert expanded_level(0.95, 10) == pytest.approx(
+        norm.sf(np.sqrt(10 / 9) * t.ppf(0.975, 9)), rel=1e-12)
+    assert expanded_level(0.95, 10) < 0.01 < expanded_level(0.95, 10_000)
+    assert expanded_level(0.95, 10_000) == pytest.approx(0.025, abs=1e-4)
+    replicates = np.random.default_rng(0).normal(size=10_000)
+    plain = np.quantile(replicates, [0.025, 0.975])
+    low, high = expanded_interval(replicates, 0.95, 10)
+    assert low < plain[0] and high > plain[1]
+    with pytest.raises(ValueError, match="n_units must be an int >= 2"):
+        expanded_level(0.95, 1)
