@@ -257,7 +257,7 @@ def test_two_runs_started_at_once_keep_to_their_own_folders(sweep, tmp_path):
     folders = sorted((tmp_path / "outputs" / "runs").iterdir())
     assert len(folders) == 2
     expected = {".hydra", "figures", "recording.rrd", "report.md", "results.csv",
-                "study.log"}
+                "study.log", runfolder.RECORD_NAME}
     by_seed = {}
     for folder in folders:
         assert {p.name for p in folder.iterdir()} == expected  # no lock, no .part left

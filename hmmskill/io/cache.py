@@ -15,6 +15,11 @@ distribution's version (``mujoco 3.1.6``), since its source may not be at hand.
 
 An entry that cannot be read back whole (a truncated or missing ``arrays.npz``, a
 ``key.json`` that does not match it) is logged as damaged, removed and rebuilt.
+
+A cache that cannot store entries (a read-only folder, a full disk) costs time, never
+the run: ``unwritable`` says so before any work, and an entry that fails to be stored
+is logged once; from then on the cache only reads (``read_only``) and ``get_or_make``
+returns what it made without storing it.
 """
 
 from __future__ import annotations
@@ -126,6 +131,19 @@ class ArrayCache:
     def __init__(self, root: str | Path, enabled: bool = True):
         self.root = Path(root)
         self.enabled = enabled
+        #: why new entries are not stored (None: they are); entries found are still read
+        self.read_only: str | None = None
+
+    def unwritable(self) -> str | None:
+        """Why no entry could be stored under ``root``, as far as can be told before
+        writing (None: one could), from the nearest of its folders that exists."""
+        path = next(p for p in (self.root, *self.root.parents) if p.exists())
+        if not path.is_dir():
+            return f"{path} is a file, not a folder"
+        if os.access(path, os.W_OK | os.X_OK):
+            return None
+        read_only = os.statvfs(path).f_flag & os.ST_RDONLY
+        return f"{path} is {'on a read-only file system' if read_only else 'not writable'}"
 
     def entry(self, kind: str, key: Mapping, code: Code = ()) -> Path:
         """The entry's folder; ``code`` as given to ``get_or_make``."""
@@ -160,15 +178,25 @@ class ArrayCache:
                 log.info("cache hit: %s %s", kind, folder.name)
                 return arrays
         arrays = make()
-        with atomic_dir(folder) as tmp:
-            np.savez(tmp / "arrays.npz", **arrays)
-            manifest = {"key": full, "arrays": {name: [str(np.asarray(a).dtype),
-                                                      list(np.shape(a))]
-                                                for name, a in arrays.items()}}
-            (tmp / "key.json").write_text(json.dumps(manifest, sort_keys=True, indent=1,
-                                                     default=str))
-        log.info("cached: %s %s", kind, folder.name)
+        if self.read_only is None:
+            self._store(kind, folder, full, arrays)
         return arrays
+
+    def _store(self, kind: str, folder: Path, full: dict, arrays: Arrays) -> None:
+        try:
+            with atomic_dir(folder) as tmp:
+                np.savez(tmp / "arrays.npz", **arrays)
+                manifest = {"key": full, "arrays": {name: [str(np.asarray(a).dtype),
+                                                          list(np.shape(a))]
+                                                    for name, a in arrays.items()}}
+                (tmp / "key.json").write_text(json.dumps(manifest, sort_keys=True,
+                                                         indent=1, default=str))
+        except OSError as error:  # what was made is kept: only the time to remake is lost
+            self.read_only = f"{error.filename or self.root}: {error.strerror or error}"
+            log.warning("cache: cannot store %s %s (%s); the run goes on without storing "
+                        "new entries", kind, folder.name, self.read_only)
+            return
+        log.info("cached: %s %s", kind, folder.name)
 
     @staticmethod
     def _load(folder: Path) -> Arrays:
@@ -193,5 +221,8 @@ def _remove(folder: Path) -> None:
     try:
         os.rename(folder, aside)
     except FileNotFoundError:  # another process removed it first
+        return
+    except OSError as error:  # a read-only cache: rebuilt in memory, left as it is
+        log.warning("cache: cannot remove damaged entry %s (%s)", folder, error.strerror)
         return
     shutil.rmtree(aside, ignore_errors=True)

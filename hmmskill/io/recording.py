@@ -1,9 +1,12 @@
 """Rerun recordings written to ``.rrd`` files, complete only once closed.
 
 One explicit ``RecordingStream`` per run. What is logged stays in rerun's buffer until
-``close``, which saves it with the default blueprint to a temporary file, renamed into
-place after ``disconnect`` (which writes the footer): a crashed run leaves no
-``recording.rrd`` that looks finished.
+``close``, which encodes it in memory, the default blueprint first, and writes the
+bytes atomically (``hmmskill.io.atomic``): a crashed run leaves no ``recording.rrd``
+that looks finished. The file is written by Python, not by rerun's file sink
+(``stream.save``): when that sink fails to write (a full disk), rerun 0.41's ``save``
+waits for good, deaf to SIGTERM and Ctrl-C, while a write from Python raises an
+OSError that names the file.
 
 The blueprint is made on ``close``, once the data are known: each time-series view's
 value axis gets room above its data for the legend (``legend_room``), so the legend
@@ -20,6 +23,8 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
+from .atomic import write_bytes
+
 
 class Recording:
     """Log time series in bulk and static scene parts; ``close()`` to finish the file."""
@@ -27,8 +32,8 @@ class Recording:
     def __init__(self, path: str | os.PathLike, application_id: str, recording_id: str,
                  blueprint: rrb.Blueprint | None = None):
         self.path = Path(path)
-        self._tmp = self.path.with_name(f".{self.path.name}.part")
-        # no sink yet: rerun buffers what is logged until ``close`` saves it
+        self.ids = (application_id, recording_id)
+        # no sink yet: rerun buffers what is logged until ``close`` encodes it
         self.stream = rr.RecordingStream(application_id, recording_id=recording_id)
         self.blueprint = blueprint
         #: entity -> (lowest, highest) finite value of its series so far
@@ -97,11 +102,29 @@ class Recording:
         self.stream.reset_time()
 
     def close(self) -> None:
+        """Write the file: the default blueprint, then all that was logged."""
         blueprint = None if self.blueprint is None else legend_room(self.blueprint,
                                                                      self.extents)
-        self.stream.save(self._tmp, default_blueprint=blueprint)
+        write_bytes(self.path, self._encoded(blueprint))
+
+    def _encoded(self, blueprint: rrb.Blueprint | None = None) -> bytes:
+        """The buffered stream as ``.rrd`` bytes, ``blueprint`` first as the viewer's
+        default (the order ``stream.save(path, default_blueprint=...)`` writes), footer
+        included; the stream is disconnected."""
+        data = self.stream.memory_recording()
+        if blueprint is None:
+            encoded = data.drain_as_bytes()
+        else:  # a stream of the same recording that holds only the blueprint
+            head = rr.RecordingStream(self.ids[0], recording_id=self.ids[1],
+                                      send_properties=False)
+            try:
+                first = head.memory_recording()
+                head.send_blueprint(blueprint, make_active=False, make_default=True)
+                encoded = first.storage.concat_as_bytes(data.storage)
+            finally:
+                head.disconnect()
         self.stream.disconnect()
-        os.replace(self._tmp, self.path)
+        return encoded
 
     def __enter__(self) -> Self:
         return self
@@ -111,7 +134,6 @@ class Recording:
             self.close()
         else:
             self.stream.disconnect()  # what was buffered is dropped
-            self._tmp.unlink(missing_ok=True)
 
 
 def series_view(origin: str, name: str, **kwargs) -> rrb.TimeSeriesView:

@@ -2,12 +2,19 @@
 
 Every run writes ``recording.rrd`` (rerun), ``figures/*.png`` and, last of all,
 ``results.csv``: a run directory with a ``results.csv`` is complete. Each of them is
-written atomically, so an interrupted run leaves none of them half-written.
+written atomically, so an interrupted run leaves none of them half-written, and each is
+entered in the folder's record of what the run wrote (``runfolder``), so that a rerun
+there removes an earlier run's outputs and nothing else.
+
+A full disk, or a folder that cannot be written, ends a run with one ``error:`` line
+naming the file (``OutputError``); a cache that cannot be written costs time, not the
+run (``hmmskill.io.cache``).
 """
 
 from __future__ import annotations
 
 import contextlib
+import errno
 import hashlib
 import logging
 import os
@@ -30,7 +37,7 @@ from hmmskill.io.trajectories import TrajectoryError
 
 from .config import check_model
 from .registry import all_studies, settings
-from .runfolder import LOCK_NAME  # also registers ${unique:} and ${safe_name:}
+from .runfolder import LOCK_NAME, begin_outputs  # also registers ${unique:}, ${safe_name:}
 
 log = logging.getLogger(__name__)
 
@@ -71,6 +78,17 @@ class InputError(ValueError):
     """Bad settings or bad data, found before any work: the message says what and where."""
 
 
+class OutputError(InputError):
+    """A file of the run could not be written (a full disk, a read-only folder): the
+    message names it. Not the code's fault, so the app reports it as it reports an
+    InputError: one ``error:`` line, exit status 1, no traceback."""
+
+
+#: what an OSError is when the place, not the code, is at fault
+PLACE_ERRORS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EROFS, errno.EACCES,
+                          errno.EPERM, errno.EIO})
+
+
 def resolve(cfg: DictConfig):
     """The typed, checked study settings; raises InputError before any work."""
     OmegaConf.resolve(cfg)
@@ -94,26 +112,6 @@ def _progress_line(hydra) -> None:
     set_job(f"job {num}: ", num % parallel if n_jobs is not None else None)
 
 
-#: what a run writes in its folder (besides Hydra's .hydra/ and study.log)
-RUN_OUTPUTS = ("results.csv", "report.md", "recording.rrd", "*.csv", "figures")
-
-
-def _clear_earlier_results(output_dir: Path) -> None:
-    """A run into a used folder first removes the earlier run's outputs, so that a
-    rerun that fails (even on its settings) leaves no results that do not match the
-    config Hydra has just written there."""
-    earlier = sorted({p for pattern in RUN_OUTPUTS for p in output_dir.glob(pattern)})
-    if not earlier:
-        return
-    log.info("%s held an earlier run's outputs: removed (%s)", output_dir,
-             ", ".join(p.name for p in earlier))
-    for path in earlier:
-        if path.is_dir():
-            shutil.rmtree(path)
-        else:
-            path.unlink()
-
-
 def _check_cache_dir(cfg: DictConfig) -> None:
     """The cache folder can be made: else an InputError now, not after the simulation."""
     if not cfg.use_cache:
@@ -125,6 +123,23 @@ def _check_cache_dir(cfg: DictConfig) -> None:
                 raise InputError(f"cache_dir={cfg.cache_dir}: {path} is a file, not a "
                                  "folder")
             return
+
+
+def _open_cache(cfg: DictConfig) -> ArrayCache:
+    """The run's cache. A cache_dir through a file is a mistake: an InputError now.
+    One that cannot be written (a read-only folder) only makes the run slower: a warning
+    before the work, and the run goes on reading the entries there and storing none,
+    since the cache never changes a number, and a read-only cache (shared, archived)
+    still answers what it holds."""
+    _check_cache_dir(cfg)
+    cache = ArrayCache(cfg.cache_dir, enabled=cfg.use_cache)
+    reason = cache.unwritable() if cfg.use_cache else None
+    if reason is not None:
+        cache.read_only = reason
+        log.warning("cache_dir=%s: %s; the run goes on: entries already there are used, "
+                    "new ones are not stored (use_cache=false, or a writable cache_dir, "
+                    "to silence this)", cfg.cache_dir, reason)
+    return cache
 
 
 def _is_fresh(output_dir: Path) -> bool:
@@ -146,17 +161,23 @@ def run_study(cfg: DictConfig) -> Path:
     output_dir = Path(HydraConfig.get().runtime.output_dir)
     fresh = _is_fresh(output_dir) and HydraConfig.get().mode != RunMode.MULTIRUN
     try:
-        _run(cfg, output_dir)
-    except (InputError, TrajectoryError):  # the user's settings or data: nothing to keep
-        if fresh:
+        try:
+            _run(cfg, output_dir)
+        except OSError as error:
+            if error.errno not in PLACE_ERRORS:
+                raise
+            raise OutputError(f"{error.filename or output_dir}: {error.strerror}; the run "
+                              f"in {output_dir} is incomplete (no results.csv)") from error
+    except (InputError, TrajectoryError) as error:  # the user's settings or data
+        if fresh and not isinstance(error, OutputError):  # nothing to keep
             _remove_run_folder(output_dir)
         raise
     return output_dir
 
 
 def _run(cfg: DictConfig, output_dir: Path) -> None:
-    _clear_earlier_results(output_dir)  # Hydra has written this run's config already
-    _check_cache_dir(cfg)
+    begin_outputs(output_dir)  # Hydra has written this run's config already
+    cache = _open_cache(cfg)
     study, scale = resolve(cfg)
     _progress_line(HydraConfig.get())
     entry = all_studies()[study.name]
@@ -166,8 +187,7 @@ def _run(cfg: DictConfig, output_dir: Path) -> None:
     with Recording(output_dir / "recording.rrd", "hmmskill",
                    recording_id=f"{study.name}-{scale.name}-seed{cfg.seed}",
                    blueprint=entry.blueprint(study)) as recording:
-        ctx = RunContext(output_dir, cfg.seed, scale.name,
-                         ArrayCache(cfg.cache_dir, enabled=cfg.use_cache), recording,
+        ctx = RunContext(output_dir, cfg.seed, scale.name, cache, recording,
                          results=ResultTable(entry.value_column))
         entry.run(study, ctx)
     ctx.results.write(output_dir / "results.csv")

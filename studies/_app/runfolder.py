@@ -9,6 +9,15 @@ the joblib and submitit launchers included), so all jobs of a sweep resolve one 
 or sweep folder before Hydra writes anything into it. A second run that finds the lock
 held by a live process stops with one ``error:`` line; the kernel drops the lock when its
 process dies, so the folder of a crashed run can be used again.
+
+A run keeps a record of the files it writes in its folder (through
+``hmmskill.io.atomic``), ``.outputs.json``: each file's path relative to the folder,
+its size and its modification time, rewritten atomically after every file. A rerun in
+the same folder first removes the files of that record that are still as the earlier
+run left them, and nothing else: a folder without a record (a user's own, or one from
+before records were kept) loses nothing. Where a run is about to write over a file that
+no run is proven to have written, that file is first renamed aside (``report.md`` ->
+``report.orig.md``): no run destroys a file it did not write.
 """
 
 from __future__ import annotations
@@ -16,16 +25,24 @@ from __future__ import annotations
 import atexit
 import fcntl
 import hashlib
+import json
+import logging
 import os
 import re
 import socket
+import stat
 import sys
 import time
 import uuid
-from pathlib import Path
+from pathlib import Path, PurePosixPath
 
 from hydra.experimental.callback import Callback
+from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
+
+from hmmskill.io.atomic import watch_writes, write_text
+
+log = logging.getLogger(__name__)
 
 LOCK_NAME = ".owner.lock"
 MAX_NAME = 120  # characters of a job folder's name, hash included
@@ -159,13 +176,161 @@ def _claim_or_exit(folder) -> None:
         raise SystemExit(1) from None
 
 
+# ------------------------------------------------------------ a run's record of outputs
+RECORD_NAME = ".outputs.json"
+#: what Hydra and this module keep in a run folder: never a run's output
+OWN_NAMES = frozenset({".hydra", "study.log", LOCK_NAME, RECORD_NAME})
+#: names a log line lists before "and N more"
+LISTED = 8
+
+#: run folder -> the files this process has written in it: relative path -> [size, mtime_ns]
+_outputs: dict[Path, dict[str, list[int]]] = {}
+
+
+def _absolute(path) -> Path:
+    return Path(os.path.abspath(path))  # not resolve(): no link followed, as written
+
+
+def _names(names) -> str:
+    names = sorted(names)
+    more = f", and {len(names) - LISTED} more" if len(names) > LISTED else ""
+    return ", ".join(names[:LISTED]) + more
+
+
+def begin_outputs(folder) -> None:
+    """Remove what an earlier run recorded it wrote in ``folder`` (and still as it left
+    it), then record every file this process writes under ``folder``; the log says what
+    was removed and what was kept."""
+    folder = _absolute(folder)
+    _outputs.pop(folder, None)
+    removed, changed = _remove_earlier(folder)
+    kept = sorted(f"{p.name}/" if p.is_dir() else p.name for p in folder.iterdir()
+                  if p.name not in OWN_NAMES)
+    if removed is None:
+        if kept:
+            log.info("%s has no record of an earlier run's outputs (%s): nothing removed, "
+                     "kept (%s)", folder, RECORD_NAME, _names(kept))
+    elif removed or changed or kept:
+        log.info("%s held an earlier run's outputs: removed (%s)%s%s", folder,
+                 _names(removed) or "none left",
+                 f"; kept, changed since it wrote them ({_names(changed)})" if changed else "",
+                 f"; kept what no run wrote ({_names(kept)})" if kept else "")
+    _outputs[folder] = {}
+
+
+def end_outputs(folder) -> None:
+    """Stop recording what is written in ``folder``."""
+    _outputs.pop(_absolute(folder), None)
+
+
+def _remove_earlier(folder: Path) -> tuple[list[str] | None, list[str]]:
+    """(removed, kept as changed) files of the earlier run's record; removed is None
+    without a record. The record goes too: what it listed and is kept is no run's now."""
+    record = folder / RECORD_NAME
+    try:
+        files = json.loads(record.read_text())["files"]
+        files = {str(k): [int(v[0]), int(v[1])] for k, v in files.items()}
+    except FileNotFoundError:
+        return None, []
+    except (OSError, ValueError, KeyError, TypeError, IndexError, AttributeError) as error:
+        log.warning("%s: unreadable (%s): nothing removed", record, error)
+        return None, []
+    removed, changed = [], []
+    for name, (size, mtime) in sorted(files.items()):
+        path = _inside(folder, name)
+        try:
+            info = path.lstat() if path is not None else None
+        except FileNotFoundError:
+            continue
+        if info is not None and stat.S_ISREG(info.st_mode) \
+                and [info.st_size, info.st_mtime_ns] == [size, mtime]:
+            path.unlink()
+            removed.append(name)
+            _remove_emptied(path.parent, folder)
+        else:
+            changed.append(name)
+    record.unlink()
+    return removed, changed
+
+
+def _remove_emptied(parent: Path, folder: Path) -> None:
+    """The folders (``figures/``) that removing a recorded file left empty: no data."""
+    while parent != folder and parent.is_relative_to(folder):
+        try:
+            parent.rmdir()  # only if empty
+        except OSError:
+            return
+        parent = parent.parent
+
+
+def _inside(folder: Path, name: str) -> Path | None:
+    """``folder / name`` if that is inside ``folder`` (no ``..``, no link out of it)."""
+    parts = PurePosixPath(name).parts
+    if not parts or PurePosixPath(name).is_absolute() or ".." in parts:
+        return None
+    path = folder.joinpath(*parts)
+    return path if path.parent.resolve().is_relative_to(folder.resolve()) else None
+
+
+def _recording(path: Path) -> tuple[Path, str] | None:
+    """(run folder, path relative to it) if ``path`` is in a folder being recorded."""
+    path = _absolute(path)
+    for folder in _outputs:
+        if path.is_relative_to(folder) and path != folder / RECORD_NAME:
+            return folder, path.relative_to(folder).as_posix()
+    return None
+
+
+def _aside(path: Path) -> Path:
+    """A free name beside ``path``: ``report.orig.md``, ``report.orig-2.md``, ..."""
+    for n in range(1, 10_000):
+        tag = "orig" if n == 1 else f"orig-{n}"
+        candidate = path.with_name(f"{path.stem}.{tag}{path.suffix}")
+        if not os.path.lexists(candidate):
+            return candidate
+    raise FileExistsError(f"no free name beside {path}")
+
+
+def _before_write(path: Path) -> None:
+    """A file about to be replaced that this run did not write, and an earlier run's
+    record did not prove a run's (it removed those), is a user's: rename it aside."""
+    found = _recording(path)
+    if found is None or found[1] in _outputs[found[0]] or not os.path.lexists(path):
+        return
+    aside = _aside(Path(path))
+    os.rename(path, aside)
+    log.warning("%s: not a run's output; kept as %s, this run's file takes its name",
+                path, aside.name)
+
+
+def _after_write(path: Path) -> None:
+    found = _recording(path)
+    if found is None:
+        return
+    folder, name = found
+    info = os.stat(path)
+    _outputs[folder][name] = [info.st_size, info.st_mtime_ns]
+    write_text(folder / RECORD_NAME, json.dumps(
+        {"about": "the files a run of hmmskill wrote in this folder (size, mtime_ns): a "
+                  "rerun here removes those still unchanged, and nothing else",
+         "files": _outputs[folder]}, indent=1, sort_keys=True) + "\n")
+
+
+watch_writes(_before_write, _after_write)
+
+
 class ClaimCallback(Callback):
     """Hydra callback: own the run folder (or the sweep folder) before Hydra writes to it."""
 
     def on_run_start(self, config: DictConfig, **kwargs) -> None:
         _claim_or_exit(config.hydra.run.dir)
 
+    def on_job_end(self, config: DictConfig, **kwargs) -> None:
+        if config.hydra.mode == RunMode.MULTIRUN:  # a single run's report.md comes later
+            end_outputs(config.hydra.runtime.output_dir)
+
     def on_run_end(self, config: DictConfig, **kwargs) -> None:
+        end_outputs(config.hydra.runtime.output_dir)
         release(config.hydra.run.dir)
 
     def on_multirun_start(self, config: DictConfig, **kwargs) -> None:
