@@ -313,3 +313,27 @@ def test_a_run_with_an_unwritable_cache_warns_and_finishes(tmp_path, monkeypatch
     assert not (tmp_path / "cache").exists()  # nothing stored
     assert any(f"cache_dir={tmp_path / 'cache'}: {tmp_path / 'cache'} is not writable; the "
                "run goes on" in r.getMessage() for r in caplog.records)
+
+
+def test_a_recording_opens_on_its_blueprint(tmp_path):
+    """rerun's web viewer applies the default blueprint of a file that starts with the
+    blueprint's store, as rerun's own ``save`` writes it (a file whose data came first,
+    from a memory sink, opened on the viewer's own layout: seen with rrd_screenshot)."""
+    import shutil
+    import subprocess
+
+    import rerun.blueprint as rrb
+
+    from hmmskill.io.recording import Recording, series_view
+
+    path = tmp_path / "r.rrd"
+    with Recording(path, "hmmskill", "test", rrb.Blueprint(series_view("a", "A"))) as rec:
+        rec.series("a/x", np.arange(10.0))
+    rerun = shutil.which("rerun") or str(Path(sys.executable).with_name("rerun"))
+    env = dict(os.environ, XDG_CONFIG_HOME=str(tmp_path), XDG_DATA_HOME=str(tmp_path))
+    text = subprocess.run([rerun, "rrd", "print", str(path)], capture_output=True,
+                          text=True, env=env, timeout=120).stdout
+    kinds = [line.strip().rstrip(",") for line in text.splitlines()
+             if line.strip().rstrip(",") in ("Blueprint", "Recording")]
+    assert kinds and kinds[0] == "Blueprint", kinds[:4]
+    assert "make_default: true" in text

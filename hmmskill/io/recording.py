@@ -1,7 +1,7 @@
 """Rerun recordings written to ``.rrd`` files, complete only once closed.
 
 One explicit ``RecordingStream`` per run. What is logged stays in rerun's buffer until
-``close``, which encodes it in memory, the default blueprint first, and writes the
+``close``, which encodes it with the default blueprint in scratch space in memory, and writes the
 bytes atomically (``hmmskill.io.atomic``): a crashed run leaves no ``recording.rrd``
 that looks finished. The file is written by Python, not by rerun's file sink
 (``stream.save``): when that sink fails to write (a full disk), rerun 0.41's ``save``
@@ -16,6 +16,7 @@ covers no curve. (A blueprint sent after the data would not be the viewer's defa
 from __future__ import annotations
 
 import os
+import tempfile
 from pathlib import Path
 from typing import Self
 
@@ -24,6 +25,12 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from .atomic import write_bytes
+
+
+def _scratch() -> str | None:
+    """A folder in memory for rerun's own file writer (None: the system's temp folder)."""
+    shm = Path("/dev/shm")
+    return str(shm) if shm.is_dir() and os.access(shm, os.W_OK) else None
 
 
 class Recording:
@@ -102,29 +109,23 @@ class Recording:
         self.stream.reset_time()
 
     def close(self) -> None:
-        """Write the file: the default blueprint, then all that was logged."""
+        """Write the file: the default blueprint and all that was logged."""
         blueprint = None if self.blueprint is None else legend_room(self.blueprint,
                                                                      self.extents)
         write_bytes(self.path, self._encoded(blueprint))
 
     def _encoded(self, blueprint: rrb.Blueprint | None = None) -> bytes:
-        """The buffered stream as ``.rrd`` bytes, ``blueprint`` first as the viewer's
-        default (the order ``stream.save(path, default_blueprint=...)`` writes), footer
-        included; the stream is disconnected."""
-        data = self.stream.memory_recording()
-        if blueprint is None:
-            encoded = data.drain_as_bytes()
-        else:  # a stream of the same recording that holds only the blueprint
-            head = rr.RecordingStream(self.ids[0], recording_id=self.ids[1],
-                                      send_properties=False)
-            try:
-                first = head.memory_recording()
-                head.send_blueprint(blueprint, make_active=False, make_default=True)
-                encoded = first.storage.concat_as_bytes(data.storage)
-            finally:
-                head.disconnect()
-        self.stream.disconnect()
-        return encoded
+        """The buffered stream as ``.rrd`` bytes, ``blueprint`` the viewer's default,
+        footer included; the stream is disconnected. rerun's own ``save`` writes them
+        (a blueprint sent beside a memory sink instead left rerun 0.41's web viewer on
+        its own layout, seen with ``rrd_screenshot``), into scratch space in memory
+        (``/dev/shm``) where there is some, so that a full disk cannot stall it; Python
+        then writes the file, and a full disk there is an OSError naming it."""
+        with tempfile.TemporaryDirectory(dir=_scratch(), prefix="hmmskill-rrd-") as tmp:
+            path = Path(tmp) / self.path.name
+            self.stream.save(path, default_blueprint=blueprint)
+            self.stream.disconnect()  # writes the footer
+            return path.read_bytes()
 
     def __enter__(self) -> Self:
         return self
