@@ -24,7 +24,7 @@ recordings as the exchangeable unit, and fits, scores and calibrates on disjoint
 
 Why one split and not cross-fitting: with every recording held out once (K folds) and
 the fold's labels permuted, each fold's HMMs carry the other folds' labels, and the
-statistic's null spread comes out about twice the permutations' (measured: 0.2-0.27
+statistic's null spread comes out about twice the permutations' (measured: 0.13-0.27
 false "differs" at alpha 0.05 on the development generator). Refitting the HMMs per
 permutation would fix it at a hundred times the cost. Both sigmas are held out too, so
 a fresh run of the source scores about 1 in both forms.
