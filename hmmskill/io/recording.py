@@ -39,7 +39,6 @@ class Recording:
     def __init__(self, path: str | os.PathLike, application_id: str, recording_id: str,
                  blueprint: rrb.Blueprint | None = None):
         self.path = Path(path)
-        self.ids = (application_id, recording_id)
         # no sink yet: rerun buffers what is logged until ``close`` encodes it
         self.stream = rr.RecordingStream(application_id, recording_id=recording_id)
         self.blueprint = blueprint

@@ -12,14 +12,18 @@ from hmmskill.streams import (
     DEFAULT_FEATURES,
     DEFAULT_LEVELS,
     DEFAULT_WINDOWS,
-    FEATURES,
     StreamEncoder,
 )
-from hmmskill.two_sample import TwoSampleResult, similarity_test
+import pandas as pd
+
+from hmmskill.two_sample import TwoSampleResult, power_on_source, similarity_test
 
 from .config import EncoderConfig, HMMConfig, require, require_positive
 
 ENCODINGS = ("streams", "paper")
+#: the test's power on a source, as validate measures it by default: rounds, the most
+#: recordings a half, and permutations a test (a p-value to 0.005 decides alpha 0.05)
+POWER_REPEATS, POWER_HALF, POWER_PERMUTATIONS = 10, 50, 199
 
 
 @dataclass
@@ -95,5 +99,15 @@ class TestConfig:
             confidence=confidence, random_state=seed,
             fit_params={"n_iter": hmm.n_iter, "tol": hmm.tol, "floor": hmm.floor})
 
+    def power(self, source: list, seed: int, rate: float | None,
+              paper: EncoderConfig | None = None, paper_hmm: HMMConfig | None = None,
+              alpha: float = 0.05, repeats: int = POWER_REPEATS,
+              max_half: int = POWER_HALF) -> pd.DataFrame:
+        """``power_on_source`` of this test (``POWER_PERMUTATIONS`` a test)."""
+        return power_on_source(
+            source, lambda a, b, s: self.run(a, b, s, paper, paper_hmm,
+                                             n_permutations=POWER_PERMUTATIONS),
+            rate=rate, repeats=repeats, alpha=alpha, max_half=max_half, random_state=seed)
 
-__all__ = ["FEATURES", "StreamEncoderConfig", "TestConfig"]
+
+__all__ = ["POWER_HALF", "POWER_REPEATS", "StreamEncoderConfig", "TestConfig"]

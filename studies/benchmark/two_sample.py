@@ -10,15 +10,13 @@ import time
 
 import numpy as np
 
-from hmmskill.two_sample import power_on_source
 from hmmskill.worlds.reaches import ReachGenerator
 
 from .._app.run import RunContext
-from .._app.two_sample import TestConfig
+from .._app.two_sample import POWER_HALF, POWER_REPEATS, TestConfig
 from .schema import BenchmarkStudy
 from .timing import Timing, peak_rise_bytes
 
-POWER_REPEATS, POWER_HALF = 10, 50  # validate's defaults (study.power_repeats, power_half)
 
 
 def two_sample_benchmark(study: BenchmarkStudy, ctx: RunContext) -> list[Timing]:
@@ -39,9 +37,7 @@ def two_sample_benchmark(study: BenchmarkStudy, ctx: RunContext) -> list[Timing]
         ctx.results.add(f"{task}/similarity_test_peak_mib", peak / 2**20,
                         note="the process's peak resident set less before the call")
         started = time.perf_counter()
-        power_on_source(sets[0], lambda a, b, seed: test.run(a, b, seed, n_permutations=199),
-                        rate=ReachGenerator.rate, repeats=POWER_REPEATS,
-                        max_half=POWER_HALF, random_state=0)
+        test.power(sets[0], 0, ReachGenerator.rate)
         timings.append(Timing(task, "power_on_source", time.perf_counter() - started,
                               note=f"{POWER_REPEATS} rounds of 8 tests, halves of at most "
                                    f"{POWER_HALF} recordings"))

@@ -33,7 +33,7 @@ from hmmskill.io.figures import similarity_heatmap
 from hmmskill.io.progress import progress
 from hmmskill.io.recording import bar_view, series_view
 from hmmskill.pipeline import SymbolHMM
-from hmmskill.two_sample import MIN_RECORDINGS, power_on_source
+from hmmskill.two_sample import MIN_RECORDINGS
 from hmmskill.similarity import (
     bootstrap_similarity,
     bootstrap_symmetric_similarity,
@@ -51,7 +51,7 @@ from .._app.config import (
 )
 from .._app.run import InputError, RunContext
 from .._app.symbols import encode, train_hmm
-from .._app.two_sample import TestConfig
+from .._app.two_sample import POWER_HALF, POWER_REPEATS, TestConfig
 from .data import (
     FLOOR_ZERO,
     SOURCE,
@@ -109,8 +109,8 @@ class ValidateStudy:
     confidence: float = 0.95
     symbols_per_parameter: float = 10.0
     test: TestConfig = field(default_factory=TestConfig)
-    power_repeats: int = 10  # rounds of the test's power on the source (0: not measured)
-    power_half: int = 50     # at most this many source recordings a half, in those rounds
+    power_repeats: int = POWER_REPEATS  # rounds of the test's power on the source (0: none)
+    power_half: int = POWER_HALF  # at most this many source recordings a half, in those
     record_trajectories: int = 5
 
     def __post_init__(self):
@@ -307,9 +307,13 @@ def _stream_words(columns: list[str]):
     return word
 
 
+def _half_sizes(n: int, most: int) -> tuple[int, int]:
+    """The sizes the test's power on a source of ``n`` recordings was measured at."""
+    return min(n // 2, most), min(n - n // 2, most)
+
+
 def _halves(n: int, most: int) -> str:
-    """The sizes the test's power on the source was measured at."""
-    return f"{min(n // 2, most)} against {min(n - n // 2, most)}"
+    return "{} against {}".format(*_half_sizes(n, most))
 
 
 def _power(study, ctx, source: list, rate) -> pd.DataFrame:
@@ -322,14 +326,11 @@ def _power(study, ctx, source: list, rate) -> pd.DataFrame:
                         MIN_RECORDINGS, len(source))
         return pd.DataFrame(columns=["description", "rejected", "power"])
     with progress(desc="the test's power on the source", total=1, unit="run") as bar:
-        power = power_on_source(
-            source, lambda a, b, seed: study.test.run(a, b, seed, study.encoder, study.hmm,
-                                                      n_permutations=199),
-            rate=rate, repeats=study.power_repeats, alpha=study.data.alpha,
-            max_half=study.power_half, random_state=ctx.seed_for("power"))
+        power = study.test.power(source, ctx.seed_for("power"), rate, study.encoder,
+                                 study.hmm, study.data.alpha, study.power_repeats,
+                                 study.power_half)
         bar.update()
-    half = min(len(source) // 2, study.power_half)
-    other = min(len(source) - len(source) // 2, study.power_half)
+    half, other = _half_sizes(len(source), study.power_half)
     for change, row in power.iterrows():
         ctx.results.add(f"power/{change}", row.power,
                         note=f"{row.description}: 'differs' at alpha {study.data.alpha:g} "

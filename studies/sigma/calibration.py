@@ -109,6 +109,7 @@ def run(study: CalibrationStudy, ctx: RunContext) -> None:
         pool, changed, rate = _pool(study, ctx, family)
         rows += _judge(study, ctx, family, pool, changed, rate)
     table = pd.DataFrame(rows)
+    table["rejected"] = table["p_value"] <= study.alpha
     _report(study, ctx, table)
     ctx.save_figure(_figure(table, study), "calibration.png")
 
@@ -187,7 +188,6 @@ def wilson(k: int, n: int) -> tuple[float, float]:
 
 def _report(study, ctx: RunContext, table: pd.DataFrame) -> None:
     """Rows: every share with its interval, then the goals as findings."""
-    table = table.assign(rejected=table["p_value"] <= study.alpha)
     shares = table.groupby(["family", "change", "test"], sort=False)["rejected"].agg(
         ["sum", "count"]).reset_index()
     for row in shares.itertuples():
@@ -220,7 +220,6 @@ def _report(study, ctx: RunContext, table: pd.DataFrame) -> None:
 def _figure(table: pd.DataFrame, study):
     """Each test's rejection rate per change (the first panel: the error rate), one
     panel per family, the goals drawn."""
-    table = table.assign(rejected=table["p_value"] <= study.alpha)
     families = list(dict.fromkeys(table["family"]))
     fig, axes = plt.subplots(len(families), 1, figsize=(9, 2.6 * len(families)),
                              squeeze=False)
